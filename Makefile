@@ -1,0 +1,24 @@
+# The two commands of the README:
+#   make demo   - set up everything, then run the main job on the MuJoCo robot
+#   make test   - set up everything, then lint and run the test suite
+SHELL := /bin/bash
+ENV := source scripts/env.sh &&
+
+.PHONY: setup demo test test-slow lint bench
+setup:
+	@scripts/setup.sh
+
+demo: setup
+	@$(ENV) bruce demo
+
+lint: setup
+	@$(ENV) ruff check .
+
+test: setup lint
+	@$(ENV) python -m pytest
+
+test-slow: setup
+	@$(ENV) python -m pytest -m "slow or not slow"
+
+bench: setup
+	@$(ENV) bruce bench sim --out bench_out

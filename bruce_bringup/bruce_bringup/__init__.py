@@ -1,0 +1,1 @@
+"""The bruce command line: launcher, scenarios, benchmarks, tools."""

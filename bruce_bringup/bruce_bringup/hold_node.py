@@ -1,0 +1,64 @@
+"""bruce-hold: a trivial joint-PD hold controller (stand posture), for bring-up and benchmarks.
+
+Subscribes /joint_states; for every sample publishes a DIRECT_FORCE
+/joint_commands that holds the ``stand`` keyframe, stamped with the sample's
+stamp (what the sim's lockstep mode waits for). It is not the walking
+controller: no balance, no gravity compensation.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from bruce_description.joint_command import MODE_DIRECT_FORCE
+from bruce_description.params import Param, ParameterError, declare_and_load
+from bruce_description.rosenv import apply_ros_env_defaults
+
+from bruce_description import model as desc
+
+NODE_NAME = "bruce_hold"
+HOLD_PARAMS = (
+    Param("kp", "float", 60.0, "joint stiffness [N m/rad] (BEAR position-mode start-up gain)", min=0.0, max=500.0),
+    Param("kd", "float", 1.0, "joint damping [N m s/rad]", min=0.0, max=20.0),
+)
+
+
+def main(argv=None) -> int:
+    apply_ros_env_defaults()
+    import rclpy
+    from bruce_sim.node import _qos, make_executor, spin_quietly
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from bruce_msgs.msg import JointCommand
+
+    rclpy.init(args=sys.argv if argv is None else argv)
+    node = Node(NODE_NAME)
+    try:
+        p = declare_and_load(node, HOLD_PARAMS)
+    except ParameterError as exc:
+        print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
+        return 2
+    n = desc.N_JOINTS
+    cmd = JointCommand(mode=MODE_DIRECT_FORCE, name=list(desc.JOINT_NAMES),
+                       position=desc.default_model().stand_joint_positions.tolist(),
+                       velocity=[0.0] * n, effort=[0.0] * n, kp=[p["kp"]] * n, kd=[p["kd"]] * n)
+    pub = node.create_publisher(JointCommand, "joint_commands", _qos())
+
+    def on_state(msg: JointState) -> None:
+        cmd.header.stamp = msg.header.stamp
+        pub.publish(cmd)
+
+    node.create_subscription(JointState, "joint_states", on_state, _qos())
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        spin_quietly(executor)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

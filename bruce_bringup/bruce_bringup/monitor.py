@@ -1,0 +1,82 @@
+"""Topic monitor: message rates and the latest values of the robot's streams."""
+
+from __future__ import annotations
+
+import time
+
+TOPICS = {
+    "/clock": ("rosgraph_msgs.msg", "Clock"),
+    "/joint_states": ("sensor_msgs.msg", "JointState"),
+    "/imu": ("sensor_msgs.msg", "Imu"),
+    "/foot_contacts": ("bruce_msgs.msg", "FootContacts"),
+    "/joint_commands": ("bruce_msgs.msg", "JointCommand"),
+    "/sim/ground_truth": ("nav_msgs.msg", "Odometry"),
+    "/diagnostics": ("diagnostic_msgs.msg", "DiagnosticArray"),
+}
+
+
+class TopicMonitor:
+    def __init__(self, node, topics: dict = TOPICS):
+        import importlib
+
+        from bruce_sim.node import _qos
+
+        self.node = node
+        self.counts = {t: 0 for t in topics}
+        self.window = {t: 0 for t in topics}
+        self.last = {}
+        self._t_window = time.monotonic()
+        self.rates = {t: 0.0 for t in topics}
+        for topic, (module, name) in topics.items():
+            cls = getattr(importlib.import_module(module), name)
+            node.create_subscription(cls, topic, self._make_cb(topic), _qos())
+
+    def _make_cb(self, topic):
+        def cb(msg):
+            self.counts[topic] += 1
+            self.window[topic] += 1
+            self.last[topic] = msg
+        return cb
+
+    def update_rates(self) -> None:
+        now = time.monotonic()
+        dt = max(now - self._t_window, 1e-6)
+        self.rates = {t: n / dt for t, n in self.window.items()}
+        self.window = {t: 0 for t in self.window}
+        self._t_window = now
+
+    def summary_lines(self) -> list[str]:
+        lines = [f"{'topic':20s} {'rate [Hz]':>10s} {'count':>8s}  latest"]
+        for topic in self.counts:
+            lines.append(f"{topic:20s} {self.rates[topic]:10.1f} {self.counts[topic]:8d}  {self._describe(topic)}")
+        return lines
+
+    def _describe(self, topic: str) -> str:
+        msg = self.last.get(topic)
+        if msg is None:
+            return "-"
+        if topic == "/clock":
+            return f"t = {msg.clock.sec + msg.clock.nanosec * 1e-9:.3f} s"
+        if topic == "/joint_states":
+            return "q[knee_r, knee_l] = %.3f, %.3f rad; tau = %.2f, %.2f N m" % (
+                msg.position[3], msg.position[8], msg.effort[3], msg.effort[8])
+        if topic == "/imu":
+            a = msg.linear_acceleration
+            return f"accel = ({a.x:.2f}, {a.y:.2f}, {a.z:.2f}) m/s^2"
+        if topic == "/foot_contacts":
+            return (f"L toe/heel {int(msg.left_toe)}{int(msg.left_heel)}  "
+                    f"R toe/heel {int(msg.right_toe)}{int(msg.right_heel)}")
+        if topic == "/joint_commands":
+            return f"mode {msg.mode}, kp {msg.kp[0] if msg.kp else 0:.0f}"
+        if topic == "/sim/ground_truth":
+            p = msg.pose.pose.position
+            return f"base = ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m"
+        if topic == "/diagnostics":
+            return "; ".join(f"{s.name}: {s.message}" for s in msg.status)
+        return "ok"
+
+    def diagnostics_values(self) -> dict:
+        msg = self.last.get("/diagnostics")
+        if msg is None:
+            return {}
+        return {kv.key: kv.value for s in msg.status for kv in s.values}

@@ -1,0 +1,57 @@
+"""Parameters of the sim node (declared by the node, loaded by the in-process runner)."""
+
+from bruce_description.params import Param
+
+NODE_NAME = "bruce_sim"
+TERRAINS = ("flat", "slats", "slope", "soft", "sliding")
+
+SIM_PARAMS = (
+    # time
+    Param("physics_dt", "float", 0.0005, "physics step [s]", min=1e-5, max=0.005),
+    Param("publish_rate_hz", "float", 1000.0, "sensor publish / control rate [Hz]", min=10.0, max=4000.0),
+    Param("time_mode", "str", "realtime", "realtime: paced to the wall clock; lockstep: waits for the "
+          "command of each tick", choices=("realtime", "lockstep")),
+    Param("lockstep_timeout_s", "float", 0.1, "wall time to wait for a tick's command before "
+          "advancing anyway (counted)", min=0.0001, max=10.0),
+    Param("wait_for_first_command", "bool", True, "hold time at 0 (robot in its start pose, sensors "
+          "published) until the first valid command arrives, like a robot on its stand"),
+    Param("real_time_factor", "float", 1.0, "target sim/wall ratio in realtime mode", min=0.01, max=100.0),
+    # actuation
+    Param("command_timeout_s", "float", 0.02, "no fresh command for this long -> damping [s]",
+          min=0.001, max=10.0),
+    Param("damping_kd", "float", 1.0, "joint damping of the DAMPING mode [N m s/rad]", min=0.0, max=20.0),
+    Param("kp_max", "float", 500.0, "largest accepted joint kp [N m/rad]", min=0.0, max=10000.0),
+    Param("kd_max", "float", 20.0, "largest accepted joint kd [N m s/rad]", min=0.0, max=1000.0),
+    Param("joint_damping", "float", 0.0, "viscous friction in every leg joint [N m s/rad]", min=0.0, max=5.0),
+    Param("mass_scale", "float", 1.0, "scales every link mass and inertia of the simulated robot "
+          "(the controllers' model stays nominal)", min=0.2, max=5.0),
+    # contact and terrain
+    Param("terrain", "str", "flat", "scene variant", choices=TERRAINS),
+    Param("terrain_height", "float", 0.01, "slat height [m]", min=0.0, max=0.1),
+    Param("terrain_seed", "int", 0, "seed of the random slats", min=0, max=2**31 - 1),
+    Param("slope_deg", "float", 5.0, "slope angle [deg]", min=-30.0, max=30.0),
+    Param("friction", "float", 1.0, "ground sliding friction coefficient", min=0.01, max=5.0),
+    Param("contact_timeconst", "float", 0.005, "contact softness: solref time constant [s]",
+          min=0.001, max=0.5),
+    Param("contact_dampratio", "float", 1.0, "contact solref damping ratio", min=0.1, max=10.0),
+    Param("soft_timeconst", "float", 0.02, "solref time constant of the soft terrain [s]",
+          min=0.001, max=0.5),
+    Param("sliding_friction", "float", 0.15, "board-to-floor friction of the sliding terrain",
+          min=0.0, max=2.0),
+    # sensors
+    Param("contact_force_threshold", "float", 2.0, "foot switch closes above this normal force [N]",
+          min=0.0, max=100.0),
+    Param("sensor_noise", "bool", False, "add encoder/IMU noise, bias and quantisation"),
+    Param("encoder_noise_std", "float", 0.0005, "joint position noise [rad]", min=0.0, max=1.0),
+    Param("encoder_resolution", "float", 0.000383, "joint position quantum [rad] (14 bit)", min=0.0, max=0.1),
+    Param("velocity_noise_std", "float", 0.02, "joint velocity noise [rad/s]", min=0.0, max=10.0),
+    Param("gyro_noise_std", "float", 0.005, "gyro noise [rad/s]", min=0.0, max=1.0),
+    Param("gyro_bias_std", "float", 0.002, "gyro bias, drawn once per run [rad/s]", min=0.0, max=1.0),
+    Param("accel_noise_std", "float", 0.05, "accelerometer noise [m/s^2]", min=0.0, max=10.0),
+    Param("accel_bias_std", "float", 0.02, "accelerometer bias, drawn once [m/s^2]", min=0.0, max=10.0),
+    Param("seed", "int", 0, "seed of the sensor noise", min=0, max=2**31 - 1),
+    # outputs
+    Param("publish_ground_truth", "bool", True, "publish /sim/ground_truth (never used by controllers)"),
+    Param("diagnostics_rate_hz", "float", 1.0, "/diagnostics rate [Hz]", min=0.1, max=100.0),
+    Param("viewer", "bool", False, "open the interactive MuJoCo viewer (needs a display)"),
+)

@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = "bruce_sim"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="BRUCE walking stack developers",
+    description="MuJoCo simulation of BRUCE as a ROS 2 node, interchangeable with the BEAR hardware driver.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "bruce-sim = bruce_sim.node:main",
+        ],
+    },
+)

@@ -1,0 +1,5 @@
+# bruce_hold: trivial joint-PD stand hold used for bring-up and the sim benchmark.
+bruce_hold:
+  ros__parameters:
+    kp: 60.0  # joint stiffness [N m/rad]
+    kd: 1.0   # joint damping [N m s/rad]

@@ -1,0 +1,37 @@
+# bruce_sim: the MuJoCo robot (bruce_sim/bruce_sim/config.py declares types and ranges).
+bruce_sim:
+  ros__parameters:
+    physics_dt: 0.0005  # physics step [s]
+    publish_rate_hz: 1000.0  # sensor publish / control rate [Hz]
+    time_mode: "realtime"  # realtime: paced to the wall clock; lockstep: waits for the command of each tick
+    lockstep_timeout_s: 0.1  # wall time to wait for a tick's command before advancing anyway (counted)
+    wait_for_first_command: true  # hold time at 0 until the first valid command arrives (robot on its stand)
+    real_time_factor: 1.0  # target sim/wall ratio in realtime mode
+    command_timeout_s: 0.02  # no fresh command for this long -> damping [s]
+    damping_kd: 1.0  # joint damping of the DAMPING mode [N m s/rad]
+    kp_max: 500.0  # largest accepted joint kp [N m/rad]
+    kd_max: 20.0  # largest accepted joint kd [N m s/rad]
+    joint_damping: 0.0  # viscous friction in every leg joint [N m s/rad]
+    mass_scale: 1.0  # scales every link mass and inertia of the simulated robot (the controllers' model stays nominal)
+    terrain: "flat"  # scene variant
+    terrain_height: 0.01  # slat height [m]
+    terrain_seed: 0  # seed of the random slats
+    slope_deg: 5.0  # slope angle [deg]
+    friction: 1.0  # ground sliding friction coefficient
+    contact_timeconst: 0.005  # contact softness: solref time constant [s]
+    contact_dampratio: 1.0  # contact solref damping ratio
+    soft_timeconst: 0.02  # solref time constant of the soft terrain [s]
+    sliding_friction: 0.15  # board-to-floor friction of the sliding terrain
+    contact_force_threshold: 2.0  # foot switch closes above this normal force [N]
+    sensor_noise: false  # add encoder/IMU noise, bias and quantisation
+    encoder_noise_std: 0.0005  # joint position noise [rad]
+    encoder_resolution: 0.000383  # joint position quantum [rad] (14 bit)
+    velocity_noise_std: 0.02  # joint velocity noise [rad/s]
+    gyro_noise_std: 0.005  # gyro noise [rad/s]
+    gyro_bias_std: 0.002  # gyro bias, drawn once per run [rad/s]
+    accel_noise_std: 0.05  # accelerometer noise [m/s^2]
+    accel_bias_std: 0.02  # accelerometer bias, drawn once [m/s^2]
+    seed: 0  # seed of the sensor noise
+    publish_ground_truth: true  # publish /sim/ground_truth (never used by controllers)
+    diagnostics_rate_hz: 1.0  # /diagnostics rate [Hz]
+    viewer: false  # open the interactive MuJoCo viewer (needs a display)
