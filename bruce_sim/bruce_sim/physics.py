@@ -191,7 +191,8 @@ class SimPhysics:
             mujoco.mj_step(m, d, n)
         else:
             for _ in range(n):
-                self._apply_push_force()
+                if self._push is not None:
+                    self._apply_push_force()
                 mujoco.mj_step(m, d)
         self.tau[:] = d.actuator_force[:desc.N_JOINTS]
 

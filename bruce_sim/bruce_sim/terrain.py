@@ -19,6 +19,7 @@ RAMP_START_X = 0.3  # m
 RAMP_HALF = (2.0, 1.0, 0.05)  # m, half sizes of the ramp box
 BOARD_HALF = (0.18, 0.30, 0.005)  # m, sliding boards
 BOARD_COUNT = 8
+BOARDS_START_X = 0.15  # m, clear of the toes (x = 0.09) at the start
 BOARD_MASS = 0.3  # kg
 
 
@@ -69,7 +70,7 @@ def build_scene(spec: mujoco.MjSpec, params: dict) -> list[str]:
         hx, hy, hz = BOARD_HALF
         for i in range(BOARD_COUNT):
             name = f"board_{i}"
-            x = 0.25 + i * (2 * hx + 0.005)
+            x = BOARDS_START_X + hx + i * (2 * hx + 0.005)
             body = world.add_body(name=name, pos=[x, 0, hz])
             body.add_freejoint(name=f"{name}_free")
             g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz])
