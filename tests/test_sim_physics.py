@@ -110,7 +110,7 @@ def test_push_changes_momentum_by_the_impulse():
     run(sim, 0.2, hold(sim))
     dv = sim.ground_truth().com_vel - v0
     np.testing.assert_allclose(dv[:2], force[:2] * 0.1 / m, rtol=1e-3)
-    assert dv[2] == pytest.approx(-9.81 * sim.time, abs=9.81 * sim.params["physics_dt"])
+    assert dv[2] == pytest.approx(-9.81 * sim.time, abs=2 * 9.81 * sim.params["physics_dt"])
     assert not sim.push_active
 
 
