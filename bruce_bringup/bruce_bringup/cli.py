@@ -33,9 +33,11 @@ def cmd_demo(args) -> int:
 
     from .monitor import TopicMonitor
 
-    print("bruce demo: bringing up the MuJoCo robot (sim node) with a joint-PD stand hold; "
+    print("bruce demo: bringing up the MuJoCo robot (sim node, "
+          f"{'real-time' if args.realtime else 'lockstep'}) with a joint-PD stand hold; "
           f"{args.duration:.0f} s, then a clean shutdown.", flush=True)
-    launcher = Launcher(_graph_specs(args, lockstep=args.lockstep), log_dir=args.log_dir, quiet=not args.verbose)
+    launcher = Launcher(_graph_specs(args, lockstep=not args.realtime), log_dir=args.log_dir,
+                        quiet=not args.verbose)
     launcher.start()
     rclpy.init()
     node = Node("bruce_demo_monitor")
@@ -62,6 +64,8 @@ def cmd_demo(args) -> int:
         print("bruce demo summary: "
               f"{mon.counts['/joint_states']} joint states, sim time {diag.get('sim_time', '?')} s, "
               f"real-time factor {diag.get('real_time_factor', '?')}, "
+              f"lockstep timeouts {diag.get('lockstep_timeouts', '?')}, "
+              f"watchdog trips {diag.get('watchdog_trips', '?')}, "
               f"base height {gt.pose.pose.position.z if gt else float('nan'):.3f} m, "
               f"standing: {'yes' if ok else 'NO'}")
         code = code or (0 if ok else 1)
@@ -108,7 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="the main job on the MuJoCo robot")
     demo.add_argument("--duration", type=float, default=10.0, help="wall seconds")
-    demo.add_argument("--lockstep", action="store_true")
+    demo.add_argument("--realtime", action="store_true",
+                      help="pace the sim to the wall clock (default: lockstep, load-independent)")
     demo.add_argument("--viewer", action="store_true")
     demo.add_argument("--verbose", action="store_true", help="show the nodes' logs")
     demo.add_argument("--log-dir", type=Path, default=Path("runs/demo"))

@@ -1,0 +1,163 @@
+"""bruce_sim as a real process over DDS: topics, lockstep, watchdog, bad input, services."""
+
+import math
+import subprocess
+import sys
+import time
+
+import pytest
+
+from .conftest import PARAMS, ROOT, spin_until
+
+pytestmark = pytest.mark.ros
+
+SIM = "bruce_sim.node"
+
+
+class Probe:
+    """Subscribes to the sim's outputs and can act as its controller."""
+
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu, JointState
+
+        from bruce_msgs.msg import FootContacts, JointCommand
+        from bruce_sim.node import _qos
+
+        self.node = node
+        self.msgs = {"js": [], "imu": [], "contacts": [], "clock": [], "diag": []}
+        node.create_subscription(JointState, "joint_states", self.msgs["js"].append, _qos())
+        node.create_subscription(Imu, "imu", self.msgs["imu"].append, _qos())
+        node.create_subscription(FootContacts, "foot_contacts", self.msgs["contacts"].append, _qos())
+        node.create_subscription(Clock, "/clock", self.msgs["clock"].append, _qos(10))
+        node.create_subscription(DiagnosticArray, "/diagnostics", self.msgs["diag"].append, _qos(10))
+        self.pub = node.create_publisher(JointCommand, "joint_commands", _qos())
+        self.JointCommand = JointCommand
+
+    def hold_command(self, stamp, **over):
+        from bruce_description import model as desc
+
+        n = desc.N_JOINTS
+        f = dict(mode=1, name=list(desc.JOINT_NAMES), position=desc.default_model().stand_joint_positions.tolist(),
+                 velocity=[0.0] * n, effort=[0.0] * n, kp=[60.0] * n, kd=[1.0] * n)
+        f.update(over)
+        msg = self.JointCommand(**f)
+        msg.header.stamp = stamp
+        return msg
+
+    def diag(self):
+        if not self.msgs["diag"]:
+            return {}, ""
+        st = self.msgs["diag"][-1].status[0]
+        return {kv.key: kv.value for kv in st.values}, st.message
+
+
+def test_sim_process_publishes_its_topics_and_stops_cleanly(rclpy_node, node_process):
+    sim = node_process(SIM, PARAMS / "sim.yaml", "-p", "wait_for_first_command:=false")
+    probe = Probe(rclpy_node)
+    ok = spin_until(rclpy_node, lambda: all(len(v) > 50 for k, v in probe.msgs.items() if k != "diag"), 30.0)
+    assert ok, {k: len(v) for k, v in probe.msgs.items()}
+    js = probe.msgs["js"][-1]
+    assert len(js.name) == 10 and len(js.position) == 10 and all(math.isfinite(x) for x in js.position)
+    imu = probe.msgs["imu"][-1]
+    assert imu.orientation_covariance[0] == -1.0  # gyro + accelerometer only
+    code, out = sim.stop()
+    assert code == 0, out
+    assert "Traceback" not in out
+
+
+def test_lockstep_waits_for_each_command_rejects_bad_ones_and_damps_when_they_stop(rclpy_node, node_process):
+    sim = node_process(SIM, PARAMS / "sim.yaml", "-p", "time_mode:=lockstep", "-p", "lockstep_timeout_s:=0.5",
+                       "-p", "diagnostics_rate_hz:=20.0")
+    probe = Probe(rclpy_node)
+    answered = set()
+    bad_sent = 0
+
+    def control():
+        nonlocal bad_sent
+        for js in probe.msgs["js"]:
+            t = js.header.stamp.sec + js.header.stamp.nanosec * 1e-9
+            if t in answered:
+                continue
+            answered.add(t)
+            if len(answered) % 50 == 0:  # a bad command first: it must be rejected and change nothing
+                bad = [probe.hold_command(js.header.stamp, position=[math.nan] * 10),
+                       probe.hold_command(js.header.stamp, name=["a"] * 10),
+                       probe.hold_command(js.header.stamp, kp=[1.0] * 3)][bad_sent % 3]
+                probe.pub.publish(bad)
+                bad_sent += 1
+            probe.pub.publish(probe.hold_command(js.header.stamp))
+        probe.msgs["js"].clear()
+        return len(answered) >= 400
+
+    assert spin_until(rclpy_node, control, 90.0), len(answered)
+    assert spin_until(rclpy_node, lambda: int(probe.diag()[0].get("accepted_commands", 0)) >= 300, 10.0)
+    values, message = probe.diag()
+    assert values["lockstep_timeouts"] == "0"  # every tick waited for its command
+    assert int(values["rejected_commands"]) >= bad_sent - 1 and bad_sent >= 6
+    assert message == "direct force"
+    stamps = sorted(answered)
+    steps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert max(steps) == pytest.approx(0.001, abs=1e-6) and min(steps) == pytest.approx(0.001, abs=1e-6)
+    # Commands stop: the sim advances on timeouts and its watchdog drops it into damping.
+    assert spin_until(rclpy_node, lambda: probe.diag()[1] == "damping: command watchdog", 30.0), probe.diag()
+    values, _ = probe.diag()
+    assert int(values["lockstep_timeouts"]) > 0 and int(values["watchdog_trips"]) >= 1
+    code, out = sim.stop()
+    assert code == 0, out
+
+
+def test_push_reset_and_pause_services(rclpy_node, node_process):
+    from std_srvs.srv import Trigger
+
+    from bruce_msgs.srv import ApplyPush, StepSim
+
+    sim = node_process(SIM, PARAMS / "sim.yaml", "-p", "wait_for_first_command:=false")
+    node = rclpy_node
+    probe = Probe(node)
+    push = node.create_client(ApplyPush, "sim/apply_push")
+    reset = node.create_client(Trigger, "sim/reset")
+    step = node.create_client(StepSim, "sim/step")
+    assert spin_until(node, lambda: all(c.service_is_ready() for c in (push, reset, step)), 30.0)
+
+    def call(client, req):
+        fut = client.call_async(req)
+        assert spin_until(node, fut.done, 10.0)
+        return fut.result()
+
+    req = ApplyPush.Request(duration=0.1)
+    req.force.x = 12.0
+    assert call(push, req).success
+    req.body = "no_such_body"
+    res = call(push, req)
+    assert not res.success and "no body" in res.message
+    assert call(reset, Trigger.Request()).success
+    paused = call(step, StepSim.Request(pause=True, steps=0))
+    t0 = paused.sim_time
+    time.sleep(0.3)
+    assert call(step, StepSim.Request(pause=True, steps=0)).sim_time == pytest.approx(t0, abs=0.002)
+    call(step, StepSim.Request(pause=True, steps=10))
+    time.sleep(0.3)
+    t1 = call(step, StepSim.Request(pause=True, steps=0)).sim_time
+    assert t1 - t0 == pytest.approx(0.010, abs=0.0015)
+    resumed = call(step, StepSim.Request(pause=False))
+    assert resumed.message == "running"
+    code, out = sim.stop()
+    assert code == 0, out
+
+
+def test_bad_parameter_is_a_startup_error_naming_the_key(ros_domain):
+    out = subprocess.run([sys.executable, "-m", SIM, "--ros-args", "--params-file", str(PARAMS / "sim.yaml"),
+                          "-p", "terrain:=lava"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "bruce_sim.terrain" in out.stderr and "lava" in out.stderr
+
+
+def test_main_job_brings_up_the_robot_standing(ros_domain, tmp_path):
+    """The README's first command runs `bruce demo`; it must stand and stop cleanly."""
+    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--duration", "6",
+                          "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "standing: yes" in out.stdout
+    assert "stopped {'hold': 0, 'sim': 0}" in out.stdout
