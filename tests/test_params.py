@@ -62,3 +62,13 @@ def test_float_array_length_and_values():
         p.check("n", [1.0, 2.0])
     with pytest.raises(ParameterError, match="below the minimum"):
         p.check("n", [1.0, -2.0, 3.0])
+
+
+def test_parameter_docs_are_generated_from_the_schemas():
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "gen_param_docs.py"), "--check"], timeout=60)
+    assert res.returncode == 0, "docs/parameters.md is stale: run scripts/gen_param_docs.py"

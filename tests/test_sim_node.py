@@ -115,7 +115,6 @@ def test_push_reset_and_pause_services(rclpy_node, node_process):
 
     sim = node_process(SIM, PARAMS / "sim.yaml", "-p", "wait_for_first_command:=false")
     node = rclpy_node
-    probe = Probe(node)
     push = node.create_client(ApplyPush, "sim/apply_push")
     reset = node.create_client(Trigger, "sim/reset")
     step = node.create_client(StepSim, "sim/step")

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_description.params import load_node_params
 
@@ -40,7 +41,15 @@ def bench_physics(terrain: str, sim_seconds: float, params_dir=None) -> dict:
         sim.sensors()
         tick_us[k] = (clock() - t0) * 1e6
     wall = clock() - t_start
-    return {"terrain": terrain, "sim_seconds": sim.time, "wall_seconds": wall,
+    import mujoco
+
+    n_raw = 4000
+    t0 = clock()
+    mujoco.mj_step(sim.model, sim.data, n_raw)
+    mj_step_us = (clock() - t0) / n_raw * 1e6
+    return {"mj_step_us": mj_step_us,
+            "physics_only_real_time_factor": sim.params["physics_dt"] / (mj_step_us * 1e-6),
+            "terrain": terrain, "sim_seconds": sim.time, "wall_seconds": wall,
             "real_time_factor": sim.time / wall,
             "physics_steps_per_s": n * sim.substeps / wall,
             "control_tick_us": percentiles(tick_us),
@@ -111,7 +120,9 @@ def run(out: Path, sim_seconds: float = 20.0, lockstep_seconds: float = 20.0, pa
     (out / "sim.json").write_text(json.dumps(results, indent=2))
     flat = results["physics"]["flat"]
     lock = results["lockstep_graph"]
-    print(f"bench sim: physics RTF {flat['real_time_factor']:.1f}x (flat; tick p50 "
+    print(f"bench sim: physics alone {flat['physics_only_real_time_factor']:.1f}x real time "
+          f"(mj_step {flat['mj_step_us']:.1f} us), with actuation+sensors {flat['real_time_factor']:.1f}x "
+          f"(flat; tick p50 "
           f"{flat['control_tick_us']['p50']:.0f} us, p99 {flat['control_tick_us']['p99']:.0f} us), "
           f"lockstep graph sim/wall {lock['sim_wall_ratio']:.2f}x with {lock['lockstep_timeouts']} timeouts "
           f"-> {out / 'sim.json'}")

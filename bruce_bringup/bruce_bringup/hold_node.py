@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import sys
 
+from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DIRECT_FORCE
 from bruce_description.params import Param, ParameterError, declare_and_load
 from bruce_description.rosenv import apply_ros_env_defaults
-
-from bruce_description import model as desc
 
 NODE_NAME = "bruce_hold"
 HOLD_PARAMS = (
@@ -26,11 +25,11 @@ HOLD_PARAMS = (
 def main(argv=None) -> int:
     apply_ros_env_defaults()
     import rclpy
-    from bruce_sim.node import _qos, make_executor, spin_quietly
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
     from bruce_msgs.msg import JointCommand
+    from bruce_sim.node import _qos, make_executor, spin_quietly
 
     rclpy.init(args=sys.argv if argv is None else argv)
     node = Node(NODE_NAME)

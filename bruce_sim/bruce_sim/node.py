@@ -20,11 +20,10 @@ import sys
 import threading
 import time
 
+from bruce_description import model as desc
 from bruce_description.joint_command import CommandRejected, parse_command
 from bruce_description.params import ParameterError, declare_and_load
 from bruce_description.rosenv import apply_ros_env_defaults, from_ros_time, to_ros_time
-
-from bruce_description import model as desc
 
 from .config import NODE_NAME, SIM_PARAMS
 from .physics import SimPhysics

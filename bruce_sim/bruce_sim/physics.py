@@ -21,13 +21,13 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+from bruce_description import model as desc
 from bruce_description.joint_command import (
     MODE_DAMPING,
     ActuatorCommand,
     CommandWatchdog,
 )
-
-from bruce_description import model as desc
 
 from .terrain import build_scene
 
@@ -85,6 +85,13 @@ class SimPhysics:
         self._accel = self._sensor_slice("imu_accel")
         self._touch = [m.sensor(desc.TOUCH_SENSORS[(s, tag)]).adr[0] for s, tag in CONTACT_ORDER]
         self.base_body = m.body(desc.BASE_BODY).id
+        # Views into MuJoCo's buffers (valid for the life of self.data; mj_resetData writes in place).
+        d = self.data
+        self._qpos_legs, self._qvel_legs = d.qpos[self._q], d.qvel[self._v]
+        self._gyro_view, self._accel_view = d.sensordata[self._gyro], d.sensordata[self._accel]
+        self._touch_view = d.sensordata[self._touch[0]:self._touch[-1] + 1]
+        if list(self._touch) != list(range(self._touch[0], self._touch[0] + 4)):
+            raise RuntimeError("touch sensors must be contiguous in sensordata")
         self.substeps = max(1, round(1.0 / (params["publish_rate_hz"] * params["physics_dt"])))
         self.control_period = self.substeps * params["physics_dt"]
         self.rng = np.random.default_rng(params["seed"])
@@ -216,12 +223,12 @@ class SimPhysics:
 
     # outputs ----------------------------------------------------------------
     def sensors(self) -> SensorReading:
-        d, p = self.data, self.params
-        q = d.qpos[self._q].copy()
-        dq = d.qvel[self._v].copy()
-        gyro = d.sensordata[self._gyro].copy()
-        accel = d.sensordata[self._accel].copy()
-        contacts = d.sensordata[self._touch] > p["contact_force_threshold"]
+        p = self.params
+        q = self._qpos_legs.copy()
+        dq = self._qvel_legs.copy()
+        gyro = self._gyro_view.copy()
+        accel = self._accel_view.copy()
+        contacts = self._touch_view > p["contact_force_threshold"]
         if p["sensor_noise"]:
             rng = self.rng
             q += rng.normal(0.0, p["encoder_noise_std"], q.shape)
