@@ -7,6 +7,9 @@ bruce_sim:
     lockstep_timeout_s: 0.1  # wall time to wait for a tick's command before advancing anyway (counted)
     wait_for_first_command: true  # hold time at 0 until the first valid command arrives (robot on its stand)
     real_time_factor: 1.0  # target sim/wall ratio in realtime mode
+    settle_time_s: 1.0  # after a reset, settle this long under a joint PD hold, then restart time at 0
+    settle_kp: 60.0  # joint stiffness of the settling hold [N m/rad]
+    settle_kd: 3.0  # joint damping of the settling hold [N m s/rad]
     command_timeout_s: 0.02  # no fresh command for this long -> damping [s]
     damping_kd: 1.0  # joint damping of the DAMPING mode [N m s/rad]
     kp_max: 500.0  # largest accepted joint kp [N m/rad]

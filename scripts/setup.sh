@@ -9,7 +9,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${BRUCE_VENV:-$ROOT/.venv}"
 STAMPS="$VENV/.bruce-stamps"
 PYTHON="${PYTHON:-python3}"
-PY_PACKAGES=(bruce_description bruce_sim bruce_bringup)
+PY_PACKAGES=(bruce_description bruce_sim bruce_estimator bruce_bringup)
 
 say() { printf '[setup %5ss] %s\n' "$SECONDS" "$*"; }
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
@@ -51,7 +51,9 @@ if ! fresh packages "$pkg_hash"; then
   say "installing the Python packages (editable): ${PY_PACKAGES[*]}"
   args=()
   for p in "${PY_PACKAGES[@]}"; do args+=(-e "$ROOT/$p"); done
-  "$VENV/bin/python" -m pip install --quiet --no-deps --no-build-isolation "${args[@]}"
+  mkdir -p "$VENV/build"
+  "$VENV/bin/python" -m pip install --quiet --no-deps --no-build-isolation "${args[@]}" \
+    > "$VENV/build/pip-editable.log" 2>&1 || { cat "$VENV/build/pip-editable.log"; exit 1; }
   stamp packages "$pkg_hash"
 fi
 

@@ -145,7 +145,7 @@ def test_sensor_noise_has_the_configured_statistics():
     truth = sim.data.qpos[7:].copy()
     samples = np.array([sim.sensors().q for _ in range(4000)])
     assert np.std(samples - truth) == pytest.approx(0.0005, rel=0.1)
-    gyro = np.array([sim.sensors().gyro for _ in range(4000)])
+    gyro = np.array([sim.sensors().gyro for _ in range(4000)]) - sim.data.sensordata[0:3]  # minus the true rate
     np.testing.assert_allclose(gyro.mean(0), sim.gyro_bias, atol=4 * 0.005 / math.sqrt(4000))
     q = make_sim(sensor_noise=True, encoder_noise_std=0.0, encoder_resolution=0.001).sensors().q
     np.testing.assert_allclose(q / 0.001, np.round(q / 0.001), atol=1e-9)

@@ -16,6 +16,10 @@ SIM_PARAMS = (
     Param("wait_for_first_command", "bool", True, "hold time at 0 (robot in its start pose, sensors "
           "published) until the first valid command arrives, like a robot on its stand"),
     Param("real_time_factor", "float", 1.0, "target sim/wall ratio in realtime mode", min=0.01, max=100.0),
+    Param("settle_time_s", "float", 1.0, "after a reset, simulate this long with the joints PD-held at "
+          "the stand pose, then restart time at 0: the run starts from a settled stance", min=0.0, max=10.0),
+    Param("settle_kp", "float", 60.0, "joint stiffness of the settling hold [N m/rad]", min=0.0, max=500.0),
+    Param("settle_kd", "float", 3.0, "joint damping of the settling hold [N m s/rad]", min=0.0, max=20.0),
     # actuation
     Param("command_timeout_s", "float", 0.02, "no fresh command for this long -> damping [s]",
           min=0.001, max=10.0),

@@ -156,10 +156,6 @@ class SimNode:
         stamp = to_ros_time(s.time)
         self.msg_clock.clock = stamp
         self.pub_clock.publish(self.msg_clock)
-        js = self.msg_js
-        js.header.stamp = stamp
-        js.position, js.velocity, js.effort = s.q.tolist(), s.dq.tolist(), s.tau.tolist()
-        self.pub_js.publish(js)
         imu = self.msg_imu
         imu.header.stamp = stamp
         imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = s.gyro.tolist()
@@ -170,6 +166,10 @@ class SimNode:
         c.header.stamp = stamp
         c.left_toe, c.left_heel, c.right_toe, c.right_heel = (bool(v) for v in s.contacts)
         self.pub_contacts.publish(c)
+        js = self.msg_js  # last: an estimator triggered by joint states has this tick's IMU and switches
+        js.header.stamp = stamp
+        js.position, js.velocity, js.effort = s.q.tolist(), s.dq.tolist(), s.tau.tolist()
+        self.pub_js.publish(js)
         if gt is not None:
             self._publish_ground_truth(gt, stamp)
 

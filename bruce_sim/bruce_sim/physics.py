@@ -25,6 +25,7 @@ import numpy as np
 from bruce_description import model as desc
 from bruce_description.joint_command import (
     MODE_DAMPING,
+    MODE_DIRECT_FORCE,
     ActuatorCommand,
     CommandWatchdog,
 )
@@ -126,7 +127,8 @@ class SimPhysics:
         return float(self.data.time)
 
     def reset(self, qpos: np.ndarray | None = None) -> None:
-        """Back to the standing keyframe (robot dropped exactly onto the ground)."""
+        """Back to the standing keyframe, settled for ``settle_time_s`` under a joint PD
+        hold (time then restarts at 0), commands cleared."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[0:desc.N_JOINTS + 7] = self.robot.stand_qpos if qpos is None else qpos
@@ -135,11 +137,20 @@ class SimPhysics:
             adr = m.jnt_qposadr[j]
             d.qpos[adr:adr + 7] = m.qpos0[adr:adr + 7]
         mujoco.mj_forward(m, d)
-        self.command = _DAMPING
-        self._loaded = None
-        self.watchdog = CommandWatchdog(self.params["command_timeout_s"])
         self._push = None
         d.xfrc_applied[:] = 0.0
+        p = self.params
+        if p["settle_time_s"] > 0:
+            n = desc.N_JOINTS
+            settle = ActuatorCommand(MODE_DIRECT_FORCE, self.robot.stand_joint_positions, np.zeros(n), np.zeros(n),
+                                     np.full(n, p["settle_kp"]), np.full(n, p["settle_kd"]))
+            self._load_actuators(settle)
+            mujoco.mj_step(m, d, max(1, round(p["settle_time_s"] / p["physics_dt"])))
+            d.time = 0.0
+            mujoco.mj_forward(m, d)
+        self.command = _DAMPING
+        self._loaded = None
+        self.watchdog = CommandWatchdog(p["command_timeout_s"])
         if self.params["sensor_noise"]:
             self.gyro_bias = self.rng.normal(0.0, self.params["gyro_bias_std"], 3)
             self.accel_bias = self.rng.normal(0.0, self.params["accel_bias_std"], 3)

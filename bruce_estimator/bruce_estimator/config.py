@@ -1,0 +1,33 @@
+"""Parameters of the estimator node (declared by the node, loaded by in-process runners)."""
+
+from bruce_description.params import Param
+
+NODE_NAME = "bruce_estimator"
+
+ESTIMATOR_PARAMS = (
+    Param("orientation_gain", "float", 0.5, "accelerometer correction of the attitude [1/s] "
+          "(time constant of the tilt convergence = 1/gain)", min=0.0, max=100.0),
+    Param("gyro_bias_gain", "float", 0.05, "integral gain of the gyro-bias estimate [1/s^2]", min=0.0, max=10.0),
+    Param("accel_gate", "float", 3.0, "skip the attitude correction when |f| differs from g by more "
+          "than this [m/s^2]", min=0.0, max=50.0),
+    Param("init_samples", "int", 50, "samples of specific force averaged for the initial attitude", min=1,
+          max=100000),
+    Param("init_accel_tolerance", "float", 0.3, "start-up: a sample is quiet when |f| is within this of g "
+          "[m/s^2]", min=0.0, max=10.0),
+    Param("init_gyro_tolerance", "float", 0.05, "start-up: ... and |gyro| below this [rad/s]", min=0.0, max=10.0),
+    Param("init_height_from_feet", "bool", True, "at start-up put the base at the height where the lowest "
+          "sole point is on z = 0 (else keep the given initial position)"),
+    Param("velocity_gain", "float", 50.0, "pull of the base velocity to the stance-leg kinematics [1/s]",
+          min=0.0, max=10000.0),
+    Param("position_gain", "float", 20.0, "pull of the base position to the stance-leg kinematics [1/s]",
+          min=0.0, max=10000.0),
+    Param("contact_debounce_on", "int", 2, "samples a foot switch must stay closed to count as contact",
+          min=1, max=100),
+    Param("contact_debounce_off", "int", 2, "samples a foot must stay open to count as lifted", min=1, max=100),
+    Param("input_timeout_s", "float", 0.05, "no joint/IMU input for this long -> state invalid [s]",
+          min=0.001, max=10.0),
+    Param("max_dt", "float", 0.05, "larger gaps between samples are not integrated over [s]",
+          min=0.0001, max=1.0),
+    Param("min_com_height", "float", 0.1, "lower bound of the CoM height used for omega [m]", min=0.01, max=1.0),
+    Param("odom_decimation", "int", 10, "publish /odom every N estimates", min=1, max=1000),
+)

@@ -1,0 +1,284 @@
+"""Complementary-filter state estimator (paper III.C). Plain class, no rclpy.
+
+Orientation and angular rate come from the IMU alone: the gyro is integrated
+on SO(3) and corrected towards the accelerometer's gravity direction
+(Mahony-style, proportional gain ``orientation_gain`` [1/s], optional
+integral gain for the gyro bias; the correction is skipped while the specific
+force differs from g by more than ``accel_gate``).
+
+Base position and velocity fuse stance-leg kinematics with the IMU
+acceleration: between samples the state is propagated with the world-frame
+acceleration R f + g; it is then pulled towards the kinematic estimate
+(stance foot assumed fixed) with gains ``velocity_gain`` and
+``position_gain`` [1/s]. Each foot in contact (toe or heel switch closed,
+debounced) anchors the estimate at its sole point; a foot that touches down
+gets its anchor at the position where the current estimate puts it, so the
+hand-over is free of jumps. With no foot in contact (flight, fall) the state
+is integrated from the IMU alone.
+
+Known limits, as the paper says: yaw is integrated gyro only and drifts;
+position is only locally accurate (anchors inherit the error of the moment
+they were set, and a slipping foot breaks the fixed-foot assumption).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from bruce_description import model as desc
+
+GRAVITY = 9.81
+SIDES = ("l", "r")  # FootContacts order: left toe, left heel, right toe, right heel
+
+
+@dataclass
+class EstimatorSample:
+    time: float
+    q: np.ndarray
+    dq: np.ndarray
+    gyro: np.ndarray
+    accel: np.ndarray
+    contacts: np.ndarray  # bool[4]: left toe, left heel, right toe, right heel
+
+
+@dataclass
+class StateEstimate:
+    time: float = 0.0
+    valid: bool = False
+    reason: str = "no sample yet"
+    base_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))  # world <- base
+    base_linvel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world
+    base_angvel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world
+    q: np.ndarray = field(default_factory=lambda: np.zeros(desc.N_JOINTS))
+    dq: np.ndarray = field(default_factory=lambda: np.zeros(desc.N_JOINTS))
+    contact: dict = field(default_factory=lambda: {"l": False, "r": False})
+    com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dcm: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    omega: float = math.sqrt(GRAVITY / 0.37)
+    com_height: float = 0.37
+
+    @property
+    def base_quat_wxyz(self) -> np.ndarray:
+        x, y, z, w = pin.Quaternion(self.base_rot).coeffs()
+        return np.array([w, x, y, z])
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def cross(a, b) -> np.ndarray:
+    """3-vector cross product without np.cross's overhead."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+class ComplementaryEstimator:
+    def __init__(self, params: dict, robot: desc.RobotModel | None = None):
+        self.p = params
+        self.robot = robot or desc.default_model()
+        self.model = self.robot.pin_model
+        self.data = self.model.createData()
+        self.point_frames = {s: [self.robot.frame_id(f) for f in desc.CONTACT_FRAMES[s]] for s in SIDES}
+        self._q = pin.neutral(self.model)  # base at the identity: kinematics in the base frame
+        self._v = np.zeros(self.model.nv)
+        self._pts = {side: np.zeros((3, 3)) for side in SIDES}
+        self._pts_vel = {side: np.zeros((3, 3)) for side in SIDES}
+        self.rejected_samples = 0
+        self.reset()
+
+    def reset(self, base_pos=None, base_rot=None) -> None:
+        self.state = StateEstimate()
+        if base_pos is not None:
+            self.state.base_pos = np.asarray(base_pos, dtype=float).copy()
+        if base_rot is not None:
+            self.state.base_rot = np.asarray(base_rot, dtype=float).copy()
+        self.gyro_bias = np.zeros(3)
+        self.anchors: dict[str, np.ndarray | None] = {s: None for s in SIDES}
+        self._contact_count = {s: 0 for s in SIDES}
+        self._debounced = {s: -1 for s in SIDES}  # anchoring point per foot, -1 = no contact
+        self._last_time: float | None = None
+        self._initialised = base_rot is not None
+        self._init_accel: list[np.ndarray] = []
+        self.last_input_time: float | None = None
+
+    # -------------------------------------------------------------------
+    def update(self, s: EstimatorSample) -> StateEstimate:
+        """Process one synchronized sample; returns the (possibly unchanged) estimate."""
+        if not self._sample_ok(s):
+            self.rejected_samples += 1
+            return self.state
+        st = self.state
+        dt = 0.0 if self._last_time is None else s.time - self._last_time
+        if dt < 0 or dt > self.p["max_dt"]:
+            dt = 0.0  # first sample, time jump or reset: do not integrate over it
+        self._last_time = s.time
+        self.last_input_time = s.time
+        if not self._initialised:
+            return self._initialise(s)
+        self._update_orientation(s, dt)
+        self._update_kinematics(s)
+        self._update_contacts(s.contacts)
+        self._update_translation(dt, s.accel)
+        self._update_com()
+        st.time = s.time
+        st.q[:] = s.q
+        st.dq[:] = s.dq
+        st.valid, st.reason = True, ""
+        return st
+
+    def check_stale(self, now: float) -> bool:
+        """Flag the estimate invalid when no input arrived for input_timeout_s."""
+        if self.last_input_time is None or now - self.last_input_time > self.p["input_timeout_s"]:
+            self.state.valid = False
+            self.state.reason = ("no input yet" if self.last_input_time is None else
+                                 f"inputs stale for {now - self.last_input_time:.3f} s")
+            return True
+        return False
+
+    def _sample_ok(self, s: EstimatorSample) -> bool:
+        for a in (s.q, s.dq, s.gyro, s.accel):  # a NaN or inf anywhere makes a @ a non-finite
+            if not math.isfinite(a @ a):
+                return False
+        return s.q.shape == (desc.N_JOINTS,) and s.dq.shape == (desc.N_JOINTS,) and math.isfinite(s.time)
+
+    # orientation ------------------------------------------------------------
+    def _initialise(self, s: EstimatorSample) -> StateEstimate:
+        """Average the specific force over init_samples quiet samples (|f| within
+        init_accel_tolerance of g, gyro below init_gyro_tolerance), then set roll and
+        pitch from it (yaw zero); the estimate is invalid until then. A robot that is
+        moved while starting up restarts the window."""
+        st = self.state
+        if (abs(math.sqrt(s.accel @ s.accel) - GRAVITY) > self.p["init_accel_tolerance"]
+                or math.sqrt(s.gyro @ s.gyro) > self.p["init_gyro_tolerance"]):
+            self._init_accel.clear()
+        else:
+            self._init_accel.append(s.accel.copy())
+        st.valid, st.reason, st.time = False, "initialising attitude", s.time
+        if len(self._init_accel) < self.p["init_samples"]:
+            return st
+        self._init_orientation(np.mean(self._init_accel, axis=0))
+        if self.p["init_height_from_feet"]:  # the lowest sole point defines the ground, z = 0
+            self._update_kinematics(s)
+            low = min(float((st.base_rot @ self._pts[side][k])[2]) for side in SIDES for k in (0, 1))
+            st.base_pos[2] = -low
+        self._last_time = None
+        return st
+
+    def _init_orientation(self, accel: np.ndarray) -> None:
+        """Roll and pitch from gravity, yaw zero."""
+        f = accel / max(np.linalg.norm(accel), 1e-9)
+        roll = math.atan2(f[1], f[2])
+        pitch = math.atan2(-f[0], math.hypot(f[1], f[2]))
+        self.state.base_rot = pin.rpy.rpyToMatrix(roll, pitch, 0.0)
+        self._initialised = True
+
+    def _update_orientation(self, s: EstimatorSample, dt: float) -> None:
+        st, p = self.state, self.p
+        rot = st.base_rot
+        omega_body = s.gyro - self.gyro_bias
+        self._omega_body = omega_body
+        correction = np.zeros(3)
+        norm = math.sqrt(s.accel @ s.accel)
+        if abs(norm - GRAVITY) < p["accel_gate"] and norm > 1e-6:
+            measured = s.accel / norm  # up direction in the body frame (specific force at rest)
+            predicted = rot[2, :]  # world z in the body frame = R^T e_z
+            error = cross(measured, predicted)
+            correction = p["orientation_gain"] * error
+            if p["gyro_bias_gain"] > 0 and dt > 0:
+                self.gyro_bias -= p["gyro_bias_gain"] * error * dt
+        if dt > 0:
+            st.base_rot = rot @ pin.exp3((omega_body + correction) * dt)
+        st.base_angvel = st.base_rot @ omega_body
+
+    # kinematics -------------------------------------------------------------
+    def _update_kinematics(self, s: EstimatorSample) -> None:
+        """Sole points and their joint-induced velocities in the base frame, and the
+        CoM relative to the base: one Pinocchio pass with the base at rest at the
+        identity (centerOfMass runs the first-order forward kinematics)."""
+        m, d = self.model, self.data
+        self._q[7:] = s.q
+        self._v[6:] = s.dq
+        self._com_b = pin.centerOfMass(m, d, self._q, self._v, False).copy()
+        self._vcom_b = d.vcom[0].copy()
+        pin.updateFramePlacements(m, d)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        # per foot: rows 0 toe, 1 heel, 2 midpoint (the sole centre)
+        for side, (toe, heel) in self.point_frames.items():
+            pts, vel = self._pts[side], self._pts_vel[side]
+            pts[0] = d.oMf[toe].translation
+            pts[1] = d.oMf[heel].translation
+            vel[0] = pin.getFrameVelocity(m, d, toe, lwa).linear
+            vel[1] = pin.getFrameVelocity(m, d, heel, lwa).linear
+            pts[2] = 0.5 * (pts[0] + pts[1])
+            vel[2] = 0.5 * (vel[0] + vel[1])
+
+    def _update_contacts(self, contacts: np.ndarray) -> None:
+        """Debounced contact per foot, and which point anchors it: the toe or the heel
+        when only that switch is closed, the sole centre when both are. A new anchor
+        (touchdown, or the foot rolling onto its toe or heel) is placed where the
+        current estimate puts that point, so hand-overs do not jump."""
+        n_on, n_off = self.p["contact_debounce_on"], self.p["contact_debounce_off"]
+        st = self.state
+        for i, side in enumerate(SIDES):
+            toe, heel = bool(contacts[2 * i]), bool(contacts[2 * i + 1])
+            raw = 2 if (toe and heel) else 0 if toe else 1 if heel else -1  # point index, -1 = none
+            if raw != self._debounced[side]:
+                self._contact_count[side] += 1
+                if self._contact_count[side] >= (n_on if raw >= 0 else n_off):
+                    self._debounced[side] = raw
+                    self._contact_count[side] = 0
+                    self.anchors[side] = (st.base_pos + st.base_rot @ self._pts[side][raw]) if raw >= 0 else None
+            else:
+                self._contact_count[side] = 0
+            st.contact[side] = self._debounced[side] >= 0
+
+    def _update_translation(self, dt: float, accel: np.ndarray) -> None:
+        """IMU propagation, then the pull towards the stance-leg kinematics. With the
+        stance points r (base frame) and their joint-induced velocities v_r, a fixed
+        foot gives v_base = -R (w_b x r + v_r) and p_base = anchor - R r; with two feet
+        in stance the mean point is used (both relations are linear in r, v_r, anchor)."""
+        st, p = self.state, self.p
+        rot = st.base_rot
+        if dt > 0:  # world acceleration = R f + g
+            acc = rot @ accel
+            acc[2] -= GRAVITY
+            st.base_pos = st.base_pos + st.base_linvel * dt
+            st.base_linvel = st.base_linvel + acc * dt
+        stance = [side for side in SIDES if self.anchors[side] is not None]
+        if not stance:
+            return
+        if len(stance) == 1:
+            side = stance[0]
+            r, v_r = self._pts[side][self._debounced[side]], self._pts_vel[side][self._debounced[side]]
+            anchor = self.anchors[side]
+        else:
+            (a, b) = stance
+            ia, ib = self._debounced[a], self._debounced[b]
+            r = 0.5 * (self._pts[a][ia] + self._pts[b][ib])
+            v_r = 0.5 * (self._pts_vel[a][ia] + self._pts_vel[b][ib])
+            anchor = 0.5 * (self.anchors[a] + self.anchors[b])
+        v_kin = -(rot @ (cross(self._omega_body, r) + v_r))
+        r_w = rot @ r
+        p_kin = anchor - r_w
+        kv = min(1.0, p["velocity_gain"] * dt) if dt > 0 else 1.0
+        kp = min(1.0, p["position_gain"] * dt) if dt > 0 else 1.0
+        st.base_linvel = st.base_linvel + kv * (v_kin - st.base_linvel)
+        st.base_pos = st.base_pos + kp * (p_kin - st.base_pos)
+        # CoM height above the stance ground (the anchors' height), for omega
+        com_z = st.base_pos[2] + rot[2] @ self._com_b
+        st.com_height = max(com_z - anchor[2], p["min_com_height"])
+
+    def _update_com(self) -> None:
+        st = self.state
+        rot = st.base_rot
+        com_rel = rot @ self._com_b
+        st.com_pos = st.base_pos + com_rel
+        st.com_vel = st.base_linvel + cross(st.base_angvel, com_rel) + rot @ self._vcom_b
+        st.omega = math.sqrt(GRAVITY / st.com_height)
+        st.dcm = st.com_pos[0:2] + st.com_vel[0:2] / st.omega

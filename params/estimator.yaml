@@ -1,0 +1,18 @@
+# bruce_estimator: complementary-filter state estimation (bruce_estimator/bruce_estimator/config.py).
+bruce_estimator:
+  ros__parameters:
+    orientation_gain: 0.5  # accelerometer correction of the attitude [1/s] (time constant of the tilt convergence = 1/gain)
+    gyro_bias_gain: 0.05  # integral gain of the gyro-bias estimate [1/s^2]
+    accel_gate: 3.0  # skip the attitude correction when |f| differs from g by more than this [m/s^2]
+    init_samples: 50  # samples of specific force averaged for the initial attitude
+    init_accel_tolerance: 0.3  # start-up: a sample is quiet when |f| is within this of g [m/s^2]
+    init_gyro_tolerance: 0.05  # start-up: ... and |gyro| below this [rad/s]
+    init_height_from_feet: true  # at start-up put the base at the height where the lowest sole point is on z = 0 (else keep the given initial position)
+    velocity_gain: 50.0  # pull of the base velocity to the stance-leg kinematics [1/s]
+    position_gain: 20.0  # pull of the base position to the stance-leg kinematics [1/s]
+    contact_debounce_on: 2  # samples a foot switch must stay closed to count as contact
+    contact_debounce_off: 2  # samples a foot must stay open to count as lifted
+    input_timeout_s: 0.05  # no joint/IMU input for this long -> state invalid [s]
+    max_dt: 0.05  # larger gaps between samples are not integrated over [s]
+    min_com_height: 0.1  # lower bound of the CoM height used for omega [m]
+    odom_decimation: 10  # publish /odom every N estimates
