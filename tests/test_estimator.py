@@ -65,9 +65,15 @@ def test_initial_attitude_comes_from_gravity_and_waits_for_a_quiet_robot():
     est.update(sample((2 * n + 2) * 0.001, accel=f))
     assert est.state.valid
     assert tilt_error(est.state.base_rot, rot) < 1e-6  # acos resolution near 1
-    # base height from the feet: the lowest sole point on z = 0
+    # base height from the feet: the lowest sole point of the tilted robot on z = 0
     robot = desc.default_model()
-    assert est.state.base_pos[2] == pytest.approx(robot.stand_qpos[2], abs=2e-3)
+    model, data = robot.pin_model, robot.pin_data()
+    q_pin = pin.neutral(model)
+    q_pin[3:7] = pin.Quaternion(rot).coeffs()
+    q_pin[7:] = robot.stand_joint_positions
+    pin.framesForwardKinematics(model, data, q_pin)
+    lowest = min(data.oMf[robot.frame_id(f)].translation[2] for s in "lr" for f in desc.CONTACT_FRAMES[s])
+    assert est.state.base_pos[2] == pytest.approx(-lowest, abs=1e-9)
 
 
 def test_point_velocities_match_finite_differences_of_the_kinematics():
