@@ -158,5 +158,5 @@ def test_main_job_brings_up_the_robot_standing(ros_domain, tmp_path):
     out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--duration", "6",
                           "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "standing: yes" in out.stdout
-    assert "stopped {'hold': 0, 'sim': 0}" in out.stdout
+    assert "standing: yes" in out.stdout and "estimate valid: yes" in out.stdout
+    assert "stopped {'estimator': 0, 'hold': 0, 'sim': 0}" in out.stdout

@@ -1,8 +1,9 @@
 """The `bruce` command line.
 
-  bruce demo          the main job: the graph on the MuJoCo robot, with a live summary
-  bruce launch sim    start the graph (sim node + controller) until Ctrl-C
-  bruce bench sim     sim benchmarks -> DIR/sim.json
+  bruce demo              the main job: the graph on the MuJoCo robot, with a live summary
+  bruce launch sim        start the graph (sim, estimator, controller) until Ctrl-C
+  bruce bench sim         sim benchmarks -> DIR/sim.json
+  bruce bench estimator   estimator benchmarks -> DIR/estimator.json
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ def _graph_specs(args, lockstep: bool) -> list:
     sim_args = ["-p", f"time_mode:={'lockstep' if lockstep else 'realtime'}"]
     if getattr(args, "viewer", False):
         sim_args += ["-p", "viewer:=true"]
-    return [node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=True),
+    return [node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=True),
+            node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=True),
             node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args)]
 
 
@@ -34,7 +36,7 @@ def cmd_demo(args) -> int:
     from .monitor import TopicMonitor
 
     print("bruce demo: bringing up the MuJoCo robot (sim node, "
-          f"{'real-time' if args.realtime else 'lockstep'}) with a joint-PD stand hold; "
+          f"{'real-time' if args.realtime else 'lockstep'}), the state estimator and a joint-PD stand hold; "
           f"{args.duration:.0f} s, then a clean shutdown.", flush=True)
     launcher = Launcher(_graph_specs(args, lockstep=not args.realtime), log_dir=args.log_dir,
                         quiet=not args.verbose)
@@ -61,14 +63,19 @@ def cmd_demo(args) -> int:
         gt = mon.last.get("/sim/ground_truth")
         diag = mon.diagnostics_values()
         ok = gt is not None and gt.pose.pose.position.z > 0.3 and mon.counts["/joint_states"] > 0
+        rs = mon.last.get("/robot_state")
+        est_ok = rs is not None and rs.valid
         print("bruce demo summary: "
               f"{mon.counts['/joint_states']} joint states, sim time {diag.get('sim_time', '?')} s, "
               f"real-time factor {diag.get('real_time_factor', '?')}, "
               f"lockstep timeouts {diag.get('lockstep_timeouts', '?')}, "
               f"watchdog trips {diag.get('watchdog_trips', '?')}, "
               f"base height {gt.pose.pose.position.z if gt else float('nan'):.3f} m, "
-              f"standing: {'yes' if ok else 'NO'}")
-        code = code or (0 if ok else 1)
+              f"standing: {'yes' if ok else 'NO'}, estimate valid: {'yes' if est_ok else 'NO'}")
+        if rs is not None and gt is not None:
+            print(f"  estimated base height {rs.base_pose.position.z:.3f} m vs true "
+                  f"{gt.pose.pose.position.z:.3f} m; CoM height {rs.dcm.z:.3f} m, omega {rs.omega:.2f} 1/s")
+        code = code or (0 if ok and est_ok else 1)
     except KeyboardInterrupt:
         pass
     finally:
@@ -100,6 +107,11 @@ def cmd_bench(args) -> int:
         bench_sim.run(Path(args.out), sim_seconds=args.seconds, lockstep_seconds=args.seconds,
                       params_dir=args.params)
         return 0
+    if args.what == "estimator":
+        from . import bench_estimator
+
+        bench_estimator.run(Path(args.out), seconds=args.seconds, params_dir=args.params)
+        return 0
     print(f"bruce bench: unknown benchmark {args.what!r}", file=sys.stderr)
     return 2
 
@@ -127,7 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.set_defaults(func=cmd_launch)
 
     bench = sub.add_parser("bench", help="benchmarks with JSON output")
-    bench.add_argument("what", choices=["sim"])
+    bench.add_argument("what", choices=["sim", "estimator"])
     bench.add_argument("--out", type=Path, required=True)
     bench.add_argument("--seconds", type=float, default=20.0)
     bench.set_defaults(func=cmd_bench)

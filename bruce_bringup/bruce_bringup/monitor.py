@@ -10,6 +10,7 @@ TOPICS = {
     "/imu": ("sensor_msgs.msg", "Imu"),
     "/foot_contacts": ("bruce_msgs.msg", "FootContacts"),
     "/joint_commands": ("bruce_msgs.msg", "JointCommand"),
+    "/robot_state": ("bruce_msgs.msg", "RobotState"),
     "/sim/ground_truth": ("nav_msgs.msg", "Odometry"),
     "/diagnostics": ("diagnostic_msgs.msg", "DiagnosticArray"),
 }
@@ -68,6 +69,10 @@ class TopicMonitor:
                     f"R toe/heel {int(msg.right_toe)}{int(msg.right_heel)}")
         if topic == "/joint_commands":
             return f"mode {msg.mode}, kp {msg.kp[0] if msg.kp else 0:.0f}"
+        if topic == "/robot_state":
+            p = msg.base_pose.position
+            return (f"{'valid' if msg.valid else 'INVALID ' + msg.reason}, base = ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m, "
+                    f"DCM = ({msg.dcm.x:.3f}, {msg.dcm.y:.3f}) m")
         if topic == "/sim/ground_truth":
             p = msg.pose.pose.position
             return f"base = ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m"

@@ -1,0 +1,98 @@
+"""`bruce bench estimator`: core update time per sample, and node throughput at 1 kHz input."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
+from bruce_description.params import load_node_params
+
+from .bench_sim import percentiles
+from .launcher import Launcher, node_spec
+
+
+def bench_core(seconds: float, params_dir=None) -> dict:
+    from bruce_estimator.config import ESTIMATOR_PARAMS
+    from bruce_estimator.config import NODE_NAME as EST
+    from bruce_estimator.core import ComplementaryEstimator, EstimatorSample
+    from bruce_sim.config import NODE_NAME as SIM
+    from bruce_sim.config import SIM_PARAMS
+    from bruce_sim.physics import SimPhysics
+
+    d = Path(params_dir) if params_dir else None
+    sim = SimPhysics(load_node_params(SIM, SIM_PARAMS, d / "sim.yaml" if d else None, {"sensor_noise": True}))
+    est = ComplementaryEstimator(load_node_params(EST, ESTIMATOR_PARAMS, d / "estimator.yaml" if d else None))
+    hold = ActuatorCommand(MODE_DIRECT_FORCE, sim.robot.stand_joint_positions, np.zeros(10), np.zeros(10),
+                           np.full(10, 60.0), np.full(10, 1.0))
+    samples = []
+    for _ in range(int(seconds / sim.control_period)):  # record first: time the estimator alone
+        sim.set_command(hold)
+        sim.step()
+        s = sim.sensors()
+        samples.append(EstimatorSample(s.time, s.q, s.dq, s.gyro, s.accel, s.contacts))
+    us = np.empty(len(samples))
+    clock = time.perf_counter
+    for i, s in enumerate(samples):
+        t0 = clock()
+        est.update(s)
+        us[i] = (clock() - t0) * 1e6
+    return {"samples": len(samples), "update_us": percentiles(us), "target_p99_us": 150.0}
+
+
+def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dict:
+    import rclpy
+    from rclpy.node import Node
+
+    from .monitor import TopicMonitor
+
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    specs = [node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=True),
+             node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=True),
+             node_spec("sim", "bruce_sim.node", params_dir, ros_args=["-p", "time_mode:=realtime"])]
+    launcher = Launcher(specs, env=dict(os.environ), quiet=True)
+    launcher.start()
+    rclpy.init()
+    node = Node("bench_estimator_monitor")
+    mon = TopicMonitor(node, {"/robot_state": ("bruce_msgs.msg", "RobotState"),
+                              "/diagnostics": ("diagnostic_msgs.msg", "DiagnosticArray")})
+    try:
+        t_end = time.monotonic() + 30.0
+        while mon.counts["/robot_state"] < 100 and time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        c0, t0 = mon.counts["/robot_state"], time.monotonic()
+        s0 = mon.last["/robot_state"].header.stamp
+        while time.monotonic() - t0 < wall_seconds:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        c1, t1 = mon.counts["/robot_state"], time.monotonic()
+        s1 = mon.last["/robot_state"].header.stamp
+        sim_dt = (s1.sec - s0.sec) + (s1.nanosec - s0.nanosec) * 1e-9
+        est_diag = {}
+        for msg in [mon.last.get("/diagnostics")]:
+            if msg is not None and msg.status and msg.status[0].name.startswith("bruce_estimator"):
+                est_diag = {kv.key: kv.value for kv in msg.status[0].values}
+        return {"wall_seconds": t1 - t0, "estimates_received": c1 - c0,
+                "received_rate_hz": (c1 - c0) / (t1 - t0), "estimates_per_sim_second": (c1 - c0) / max(sim_dt, 1e-9),
+                "input_rate_hz": 1000.0, "estimator_diagnostics": est_diag}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        launcher.shutdown()
+
+
+def run(out: Path, seconds: float = 10.0, params_dir=None) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"[bench estimator] core update time on {seconds:.0f} s of recorded sim samples ...", flush=True)
+    core = bench_core(seconds, params_dir)
+    print(f"[bench estimator] node on the real-time sim (1 kHz input), {seconds:.0f} s ...", flush=True)
+    node = bench_node(seconds, params_dir)
+    res = {"core": core, "node": node}
+    (out / "estimator.json").write_text(json.dumps(res, indent=2))
+    print(f"bench estimator: update p50 {core['update_us']['p50']:.0f} us, p99 {core['update_us']['p99']:.0f} us "
+          f"(target p99 < 150 us); node {node['estimates_per_sim_second']:.0f} estimates per sim second at 1 kHz "
+          f"input -> {out / 'estimator.json'}")
+    return res

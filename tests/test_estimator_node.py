@@ -1,0 +1,43 @@
+"""bruce_estimator as a process on the sim's topics: valid estimates at the input rate; stale -> invalid."""
+
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import PARAMS, spin_until
+
+pytestmark = pytest.mark.ros
+
+
+def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_process):
+    from bruce_msgs.msg import RobotState
+    from bruce_sim.node import _qos
+
+    states = []
+    rclpy_node.create_subscription(RobotState, "robot_state", states.append, _qos())
+    node_process("bruce_estimator.node", PARAMS / "estimator.yaml", "-p", "use_sim_time:=true")
+    node_process("bruce_bringup.hold_node", PARAMS / "hold.yaml", "-p", "use_sim_time:=true")
+    sim = node_process("bruce_sim.node", PARAMS / "sim.yaml", "-p", "time_mode:=lockstep")
+    assert spin_until(rclpy_node, lambda: sum(s.valid for s in states) > 300, 60.0), len(states)
+    last = [s for s in states if s.valid][-1]
+    assert 0.30 < last.dcm.z < 0.40  # CoM height above the stance feet
+    assert last.omega == pytest.approx((9.81 / last.dcm.z) ** 0.5)
+    assert last.left_contact and last.right_contact
+    assert abs(last.base_pose.position.z - 0.42) < 0.02
+    assert abs(last.base_twist.linear.x) < 0.05
+    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states if s.valid]
+    assert len(set(stamps)) == len(stamps)  # one estimate per joint-state sample
+    code, out = sim.stop()
+    assert code == 0, out
+    n = len(states)
+    assert spin_until(rclpy_node, lambda: len(states) > n and not states[-1].valid, 5.0)
+    assert "stale" in states[-1].reason
+
+
+def test_estimator_bad_parameter_is_a_startup_error(ros_domain):
+    out = subprocess.run([sys.executable, "-m", "bruce_estimator.node", "--ros-args", "--params-file",
+                          str(PARAMS / "estimator.yaml"), "-p", "orientation_gain:=-1.0"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "bruce_estimator.orientation_gain" in out.stderr
