@@ -8,4 +8,6 @@ export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 if [ -z "${BRUCE_NETWORK_DISCOVERY:-}" ]; then
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 fi
+# Headless MuJoCo rendering (EGL) unless a display exists; MuJoCo picks it at import time.
+if [ -z "${DISPLAY:-}" ]; then export MUJOCO_GL="${MUJOCO_GL:-egl}"; fi
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"

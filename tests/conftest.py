@@ -14,6 +14,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "params"
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; chosen when mujoco is first imported
 _domains = itertools.count((os.getpid() % 40) * 5 + 10)  # distinct per test run and test
 
 

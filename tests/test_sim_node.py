@@ -160,3 +160,33 @@ def test_main_job_brings_up_the_robot_standing(ros_domain, tmp_path):
     assert out.returncode == 0, out.stdout + out.stderr
     assert "standing: yes" in out.stdout and "estimate valid: yes" in out.stdout
     assert "stopped {'estimator': 0, 'hold': 0, 'sim': 0}" in out.stdout
+
+
+def _stand_for_10_s(rclpy_node, node_process, mode):
+    from nav_msgs.msg import Odometry
+
+    from bruce_sim.node import _qos
+
+    truth = []
+    rclpy_node.create_subscription(Odometry, "sim/ground_truth", truth.append, _qos())
+    node_process("bruce_bringup.hold_node", PARAMS / "hold.yaml", "-p", "use_sim_time:=true")
+    sim = node_process(SIM, PARAMS / "sim.yaml", "-p", f"time_mode:={mode}")
+
+    def sim_time():
+        return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
+
+    assert spin_until(rclpy_node, lambda: sim_time() >= 10.0, 120.0), sim_time()
+    heights = [m.pose.pose.position.z for m in truth]
+    assert min(heights) > 0.40, min(heights)
+    code, out = sim.stop()
+    assert code == 0, out
+
+
+def test_stands_under_pd_hold_for_10_s_in_lockstep(rclpy_node, node_process):
+    _stand_for_10_s(rclpy_node, node_process, "lockstep")
+
+
+@pytest.mark.slow
+def test_stands_under_pd_hold_for_10_s_in_realtime(rclpy_node, node_process):
+    """Opt-in: on a loaded 2-core machine a >20 ms command stall trips the watchdog (by design)."""
+    _stand_for_10_s(rclpy_node, node_process, "realtime")

@@ -188,3 +188,24 @@ def test_push_arguments_are_checked():
         sim.apply_push([math.nan, 0, 0], 0.1)
     with pytest.raises(ValueError, match="positive"):
         sim.apply_push([1, 0, 0], -1.0)
+
+
+def test_headless_render_writes_a_gif_or_explains_why_not(tmp_path):
+    from bruce_sim.render import RenderUnavailable, VideoRecorder
+
+    sim = make_sim()
+    try:
+        rec = VideoRecorder(sim.model, width=160, height=120, fps=20.0)
+    except RenderUnavailable as exc:
+        assert "MUJOCO_GL" in str(exc)
+        pytest.skip(f"no OpenGL here: {exc}")
+    cmd = hold(sim)
+    for _ in range(300):
+        sim.set_command(cmd)
+        sim.step()
+        rec.maybe_capture(sim.data)
+    path = rec.save_gif(tmp_path / "stand.gif")
+    rec.close()
+    assert len(rec.frames) == 7  # 0.3 s at 20 fps, first frame at t = 0.001
+    assert path.stat().st_size > 1000
+    assert rec.frames[0].std() > 5  # not a blank image

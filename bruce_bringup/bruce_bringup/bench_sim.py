@@ -41,6 +41,7 @@ def bench_physics(terrain: str, sim_seconds: float, params_dir=None) -> dict:
         sim.sensors()
         tick_us[k] = (clock() - t0) * 1e6
     wall = clock() - t_start
+    sim_seconds = sim.time
     import mujoco
 
     n_raw = 4000
@@ -49,8 +50,8 @@ def bench_physics(terrain: str, sim_seconds: float, params_dir=None) -> dict:
     mj_step_us = (clock() - t0) / n_raw * 1e6
     return {"mj_step_us": mj_step_us,
             "physics_only_real_time_factor": sim.params["physics_dt"] / (mj_step_us * 1e-6),
-            "terrain": terrain, "sim_seconds": sim.time, "wall_seconds": wall,
-            "real_time_factor": sim.time / wall,
+            "terrain": terrain, "sim_seconds": sim_seconds, "wall_seconds": wall,
+            "real_time_factor": sim_seconds / wall,
             "physics_steps_per_s": n * sim.substeps / wall,
             "control_tick_us": percentiles(tick_us),
             "torso_height_end_m": float(sim.ground_truth().base_pos[2])}
