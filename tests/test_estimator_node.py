@@ -26,8 +26,11 @@ def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_p
     assert last.left_contact and last.right_contact
     assert abs(last.base_pose.position.z - 0.42) < 0.02
     assert abs(last.base_twist.linear.x) < 0.05
+    # one estimate per joint-state sample (while the sim waits for its first command it
+    # repeats t = 0, so only the samples after that are distinct)
     stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states if s.valid]
-    assert len(set(stamps)) == len(stamps)  # one estimate per joint-state sample
+    moving = [t for t in stamps if t > 0]
+    assert len(moving) > 100 and len(set(moving)) == len(moving)
     code, out = sim.stop()
     assert code == 0, out
     n = len(states)

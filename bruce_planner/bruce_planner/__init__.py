@@ -1,0 +1,1 @@
+"""DCM footstep planner of BRUCE with step location and timing adaptation (paper IV) as a ROS 2 node."""

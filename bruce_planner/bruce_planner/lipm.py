@@ -1,0 +1,111 @@
+"""Point-foot LIPM with instantaneous steps, driven by the footstep planner (no rclpy).
+
+Used for the nominal-pattern study of the paper's Fig. 3 and for the
+closed-loop push-recovery study (largest recoverable impulse per direction).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .core import LEFT, RIGHT, FootstepPlanner
+
+GRAVITY = 9.81
+
+
+class LipmWalker:
+    def __init__(self, params: dict, com_height: float, mass: float = 4.45, dt: float = 0.002):
+        self.p = params
+        self.z = com_height
+        self.omega = math.sqrt(GRAVITY / com_height)
+        self.mass = mass
+        self.dt = dt
+        self.planner = FootstepPlanner(params)
+        self.t = 0.0
+        self.feet = {LEFT: np.array([0.0, params["step_width"] / 2, 0.0]),
+                     RIGHT: np.array([0.0, -params["step_width"] / 2, 0.0])}
+        self.stance = RIGHT
+        self.c = np.zeros(2)
+        self.cd = np.zeros(2)
+
+    def start_on_nominal(self, cmd) -> None:
+        """Start on the periodic nominal orbit of the command (stance right, t = 0)."""
+        from .core import nominal_pattern
+
+        self.planner.cmd.active = np.asarray(cmd, dtype=float)
+        self.planner.cmd.target = self.planner.cmd.active.copy()
+        self.planner.cmd.last_time = math.inf  # commands never go stale in the study
+        p0 = self.feet[RIGHT][:2]
+        l_nom, b_nom = nominal_pattern(cmd[0], cmd[1], self.omega, self.p["t_nom"], self.p["step_width"], True)
+        xi_end = p0 + l_nom + b_nom  # DCM at the end of this step
+        xi0 = p0 + (xi_end - p0) * math.exp(-self.omega * self.p["t_nom"])
+        # CoM on the orbit: start the CoM at the DCM's periodic companion (c follows xi)
+        self.c = xi0 - self._periodic_gap(xi0, p0)
+        self.cd = self.omega * (xi0 - self.c)
+        self.planner.start(0.0, RIGHT, self.feet[RIGHT], self.omega, 0.0)
+
+    def _periodic_gap(self, xi0, p0):
+        # settle the stable part by simulating a few nominal steps is simpler: start with c = p0 + (xi0-p0)/2
+        return 0.5 * (xi0 - p0)
+
+    @property
+    def dcm(self) -> np.ndarray:
+        return self.c + self.cd / self.omega
+
+    def step(self, push_velocity: np.ndarray | None = None) -> None:
+        w, dt = self.omega, self.dt
+        if push_velocity is not None:
+            self.cd = self.cd + push_velocity
+        plan = self.planner.plan
+        p = self.feet[self.stance][:2]
+        ch, sh = math.cosh(w * dt), math.sinh(w * dt)
+        c0, cd0 = self.c - p, self.cd
+        self.c = p + c0 * ch + cd0 / w * sh
+        self.cd = c0 * w * sh + cd0 * ch
+        self.t += dt
+        elapsed = self.t - self.planner.phase_start
+        touch = elapsed >= self.planner.duration - 1e-9
+        if touch:  # the swing foot lands exactly on the plan
+            swing = LEFT if self.stance == RIGHT else RIGHT
+            self.feet[swing] = plan.footholds[0].copy()
+            self.stance = swing
+        self.planner.tick(self.t, self.dcm, w, 0.0, self.feet, swing_contact=touch)
+
+    def viable(self) -> bool:
+        """The DCM stays within reach of the stance foot (a generous bound)."""
+        return bool(np.linalg.norm(self.dcm - self.feet[self.stance][:2]) < 0.6)
+
+
+def run_push(params: dict, com_height: float, impulse: np.ndarray, t_push: float = 1.0, duration: float = 4.0,
+             cmd=(0.0, 0.0, 0.0), mass: float = 4.45) -> bool:
+    """True if the LIPM walker recovers from an instantaneous impulse [N s]."""
+    walker = LipmWalker(params, com_height, mass)
+    walker.start_on_nominal(cmd)
+    pushed = False
+    while walker.t < duration:
+        push = None
+        if not pushed and walker.t >= t_push:
+            push = np.asarray(impulse, dtype=float) / mass
+            pushed = True
+        walker.step(push)
+        if not walker.viable():
+            return False
+    # recovered: back near the nominal DCM offset at the end
+    return bool(np.linalg.norm(walker.cd - np.asarray(cmd[:2])) < 0.3)
+
+
+def max_recoverable_impulse(params: dict, com_height: float, direction, lo: float = 0.0, hi: float = 20.0,
+                            tol: float = 0.05, **kw) -> float:
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    if not run_push(params, com_height, lo * d, **kw):
+        return 0.0
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if run_push(params, com_height, mid * d, **kw):
+            lo = mid
+        else:
+            hi = mid
+    return lo
