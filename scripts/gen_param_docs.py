@@ -9,12 +9,14 @@ from bruce_bringup.hold_node import HOLD_PARAMS
 from bruce_bringup.hold_node import NODE_NAME as HOLD_NODE
 from bruce_estimator.config import ESTIMATOR_PARAMS
 from bruce_estimator.config import NODE_NAME as ESTIMATOR_NODE
+from bruce_planner.config import NODE_NAME as PLANNER_NODE
+from bruce_planner.config import PLANNER_PARAMS
 from bruce_sim.config import NODE_NAME as SIM_NODE
 from bruce_sim.config import SIM_PARAMS
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
 NODES = [(SIM_NODE, "params/sim.yaml", SIM_PARAMS), (ESTIMATOR_NODE, "params/estimator.yaml", ESTIMATOR_PARAMS),
-         (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS)]
+         (PLANNER_NODE, "params/planner.yaml", PLANNER_PARAMS), (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS)]
 
 
 def render() -> str:

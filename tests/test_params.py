@@ -5,12 +5,17 @@ import pytest
 from bruce_bringup.hold_node import HOLD_PARAMS
 from bruce_bringup.hold_node import NODE_NAME as HOLD_NODE
 from bruce_description.params import Param, ParameterError, load_node_params, load_params_file, resolve
+from bruce_estimator.config import ESTIMATOR_PARAMS
+from bruce_estimator.config import NODE_NAME as ESTIMATOR_NODE
+from bruce_planner.config import NODE_NAME as PLANNER_NODE
+from bruce_planner.config import PLANNER_PARAMS
 from bruce_sim.config import NODE_NAME as SIM_NODE
 from bruce_sim.config import SIM_PARAMS
 
 from .conftest import PARAMS
 
-SCHEMAS = [(SIM_NODE, SIM_PARAMS, "sim.yaml"), (HOLD_NODE, HOLD_PARAMS, "hold.yaml")]
+SCHEMAS = [(SIM_NODE, SIM_PARAMS, "sim.yaml"), (HOLD_NODE, HOLD_PARAMS, "hold.yaml"),
+           (ESTIMATOR_NODE, ESTIMATOR_PARAMS, "estimator.yaml"), (PLANNER_NODE, PLANNER_PARAMS, "planner.yaml")]
 
 
 @pytest.mark.parametrize("node,schema,fname", SCHEMAS)

@@ -4,6 +4,7 @@
   bruce launch sim        start the graph (sim, estimator, controller) until Ctrl-C
   bruce bench sim         sim benchmarks -> DIR/sim.json
   bruce bench estimator   estimator benchmarks -> DIR/estimator.json
+  bruce bench planner     planner benchmarks and the LIPM push table -> DIR/planner.json
 """
 
 from __future__ import annotations
@@ -107,6 +108,11 @@ def cmd_bench(args) -> int:
         bench_sim.run(Path(args.out), sim_seconds=args.seconds, lockstep_seconds=args.seconds,
                       params_dir=args.params)
         return 0
+    if args.what == "planner":
+        from . import bench_planner
+
+        bench_planner.run(Path(args.out), seconds=min(args.seconds, 10.0), params_dir=args.params)
+        return 0
     if args.what == "estimator":
         from . import bench_estimator
 
@@ -139,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.set_defaults(func=cmd_launch)
 
     bench = sub.add_parser("bench", help="benchmarks with JSON output")
-    bench.add_argument("what", choices=["sim", "estimator"])
+    bench.add_argument("what", choices=["sim", "estimator", "planner"])
     bench.add_argument("--out", type=Path, required=True)
     bench.add_argument("--seconds", type=float, default=20.0)
     bench.set_defaults(func=cmd_bench)

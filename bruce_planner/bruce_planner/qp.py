@@ -113,7 +113,7 @@ class OsqpBackend(QPBackend):
                               self._csc(a_vals, self._a_rows, self._a_cols, (self.m, self.n)), lo, hi, **opts)
         else:
             self.solver.update(q=f, l=lo, u=hi, Px=h_vals, Ax=a_vals)
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)
         dt = (time.perf_counter() - t0) * 1e6
         ok = res.info.status_val == 1  # OSQP_SOLVED
         return QPResult(np.array(res.x), SOLVED if ok else int(res.info.status_val) or -1, dt,

@@ -1,0 +1,30 @@
+# bruce_planner: DCM footstep planner, paper Table I and section IV (bruce_planner/bruce_planner/config.py).
+bruce_planner:
+  ros__parameters:
+    n_steps: 3  # preview steps N_s (the paper: 3 works best)
+    w_b: [100.0, 100.0]  # DCM-offset weight W_b (x, y), Table I
+    w_l: [1.0, 1.0]  # step weight W_l (x, y), Table I
+    w_eta: 0.1  # timing weight w_eta, Table I
+    t_nom: 0.22  # nominal step duration T_nom [s]
+    t_min: 0.18  # shortest adapted step [s]
+    t_max: 0.3  # longest adapted step [s]
+    adapt_cutoff: 0.05  # stop adapting when less than this remains of the step [s]
+    step_width: 0.14  # nominal step width w (lateral distance of the feet) [m]
+    step_length_max: 0.2  # reachability: |l_x| in the step frame [m]
+    step_width_min: 0.05  # reachability: inner lateral bound (legs never cross) [m]
+    step_width_max: 0.25  # reachability: outer lateral bound [m]
+    t_min_contact: 0.1  # a touchdown is accepted only after this much of the step [s]
+    early_contact_window: 0.03  # ... and only this close to the planned end [s]
+    max_overrun: 0.15  # no touchdown this long after the planned end -> fault [s]
+    solver: "daqp"  # QP backend
+    osqp_eps: 1.0e-06  # OSQP absolute and relative tolerance
+    max_vx: 0.5  # forward speed limit [m/s]
+    max_vx_backward: 0.3  # backward speed limit [m/s]
+    max_vy: 0.2  # lateral speed limit [m/s]
+    max_wz: 1.0  # yaw-rate limit [rad/s]
+    cmd_timeout_s: 0.5  # no /cmd_vel for this long -> the command decays to zero [s]
+    cmd_step_delta_vx: 0.05  # largest change of v_x per step [m/s]
+    cmd_step_delta_vy: 0.05  # largest change of v_y per step [m/s]
+    cmd_step_delta_wz: 0.2  # largest change of the yaw rate per step [rad/s]
+    replan_rate_hz: 500.0  # replan rate [Hz]
+    state_timeout_s: 0.05  # RobotState older than this -> no new plan [s]

@@ -1,0 +1,208 @@
+"""bruce_planner core: the DCM step QP (eq. 5) on analytic cases, the gait phase, /cmd_vel filtering."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bruce_description.params import load_node_params
+from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
+from bruce_planner.core import (
+    LEFT,
+    RIGHT,
+    CommandFilter,
+    DcmStepQP,
+    FootstepPlanner,
+    StepQPInput,
+    nominal_pattern,
+    rot2,
+)
+from bruce_planner.lipm import LipmWalker
+
+from .conftest import PARAMS
+
+OMEGA = math.sqrt(9.81 / 0.33)
+COMMANDS = [(0.0, 0.0, 0.0), (0.3, 0.0, 0.0), (-0.2, 0.0, 0.0), (0.0, 0.15, 0.0), (0.2, -0.1, 0.0),
+            (0.0, 0.0, 0.8), (0.25, 0.05, -0.6)]
+
+
+def params(**over):
+    return load_node_params(NODE_NAME, PLANNER_PARAMS, PARAMS / "planner.yaml", over)
+
+
+def nominal_state(p, cmd, stance=RIGHT, heading=0.4, t0=0.06, p0=(0.1, -0.2)):
+    """Measured DCM exactly on the nominal pattern, and the nominal footholds/offsets."""
+    p0 = np.array(p0)
+    T = p["t_nom"]
+    feet, offsets, prev = [], [], p0
+    for k in range(1, p["n_steps"] + 1):
+        left = (stance == RIGHT) if k % 2 else (stance == LEFT)
+        R = rot2(heading + k * cmd[2] * T)
+        l_nom, b_nom = nominal_pattern(cmd[0], cmd[1], OMEGA, T, p["step_width"], left, cmd[2])
+        prev = prev + R @ l_nom
+        feet.append(prev)
+        offsets.append(R @ b_nom)
+    xi1 = feet[0] + offsets[0]
+    xi = p0 + (xi1 - p0) * math.exp(-OMEGA * (T - t0))
+    return StepQPInput(xi, p0, t0, OMEGA, stance, heading, np.array(cmd)), np.array(feet), np.array(offsets)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+@pytest.mark.parametrize("cmd", COMMANDS)
+@pytest.mark.parametrize("stance", [LEFT, RIGHT])
+def test_nominal_state_gives_the_nominal_steps_and_timing(solver, cmd, stance):
+    p = params(solver=solver, osqp_eps=1e-9)
+    qp = DcmStepQP(p)
+    q, feet, offsets = nominal_state(p, cmd, stance)
+    out = qp.update_and_solve(q)
+    assert out.status == 1
+    np.testing.assert_allclose(out.footholds, feet, atol=1e-6)
+    np.testing.assert_allclose(out.offsets, offsets, atol=1e-6)
+    assert out.duration == pytest.approx(p["t_nom"], abs=1e-6)
+
+
+def check_constraints(qp, out, tol=1e-7):
+    x = np.asarray(out.x)
+    ax = qp.A @ x
+    eq = qp.lo == qp.hi
+    assert np.abs(ax[eq] - qp.lo[eq]).max() < tol  # (5b), (5c)
+    assert np.all(ax[~eq] >= qp.lo[~eq] - tol) and np.all(ax[~eq] <= qp.hi[~eq] + tol)  # (5d), (5e)
+
+
+@pytest.mark.parametrize("direction", [(1, 0), (-1, 0), (0, 1), (0, -1)])
+def test_dcm_jump_adapts_location_and_timing_within_bounds_and_solvers_agree(direction):
+    p = params()
+    q, feet, _ = nominal_state(p, (0.2, 0.0, 0.0), heading=0.0)
+    jump = 0.04 * np.array(direction, dtype=float)
+    q.xi = q.xi + jump
+    solutions = {}
+    for solver in ("daqp", "osqp"):
+        qp = DcmStepQP(params(solver=solver, osqp_eps=1e-10))
+        out = qp.update_and_solve(q)
+        assert out.status == 1
+        check_constraints(qp, out, tol=1e-6)
+        solutions[solver] = (out, qp)
+    a, b = solutions["daqp"][0], solutions["osqp"][0]
+    np.testing.assert_allclose(a.x, b.x, atol=1e-5)  # optimality: an independent solver finds the same point
+    out = a
+    assert p["t_min"] - 1e-9 <= out.duration <= p["t_max"] + 1e-9
+    moved = out.footholds[0] - feet[0]
+    # the foothold moves with the DCM error and/or the step is shortened to catch it sooner
+    assert moved @ jump > 0 or out.duration < p["t_nom"] - 1e-3
+    if direction[0] == 1:
+        assert moved[0] > 0.01 and out.duration < p["t_nom"]  # forward push: longer and quicker step
+
+
+def test_qp_objective_is_minimal_among_feasible_perturbations():
+    """A KKT-free optimality check: no feasible direction lowers the cost."""
+    p = params()
+    qp = DcmStepQP(p)
+    q, _, _ = nominal_state(p, (0.1, 0.05, 0.3))
+    q.xi = q.xi + np.array([0.03, -0.02])
+    out = qp.update_and_solve(q)
+    x0 = np.asarray(out.x)
+    c0 = qp.cost(x0)
+    eq = qp.lo == qp.hi
+    a_eq = qp.A[eq]
+    _, _, vt = np.linalg.svd(a_eq)
+    null = vt[a_eq.shape[0]:].T  # directions that keep (5b, 5c)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x = x0 + null @ rng.normal(0, 1e-3, null.shape[1])
+        ax = qp.A @ x
+        if np.all(ax[~eq] >= qp.lo[~eq]) and np.all(ax[~eq] <= qp.hi[~eq]):
+            assert qp.cost(x) >= c0 - 1e-9
+
+
+def test_reachability_box_keeps_the_legs_from_crossing():
+    p = params()
+    qp = DcmStepQP(p)
+    q, _, _ = nominal_state(p, (0.0, 0.0, 0.0), stance=RIGHT, heading=0.0, p0=(0.0, -0.07))
+    q.xi = q.xi + np.array([0.0, -0.5])  # a huge push to the right while standing on the right foot
+    out = qp.update_and_solve(q)
+    l1 = out.footholds[0] - q.p0
+    assert l1[1] >= p["step_width_min"] - 1e-6  # the left foot still lands left of the right one
+    check_constraints(qp, out, tol=1e-6)
+
+
+def test_lipm_study_lateral_com_swing_grows_with_step_duration():
+    """The paper's Fig. 3: 0.3 m CoM height, 0.1 m/s, step width 0.1 m."""
+    swings = []
+    for t_nom in (0.18, 0.22, 0.30, 0.40):
+        p = params(t_nom=t_nom, t_min=0.8 * t_nom, t_max=1.4 * t_nom, step_width=0.1)
+        walker = LipmWalker(p, 0.30)
+        walker.start_on_nominal((0.1, 0.0, 0.0))
+        ys, xs = [], []
+        while walker.t < 4.0:
+            walker.step()
+            ys.append(walker.c[1])
+            xs.append(walker.c[0])
+        half = len(ys) // 2
+        swings.append(max(ys[half:]) - min(ys[half:]))
+        assert (xs[-1] - xs[half]) / (walker.t / 2) == pytest.approx(0.1, abs=0.01)  # it walks at the command
+    assert all(a < b for a, b in zip(swings, swings[1:])), swings
+
+
+def test_command_filter_clamps_rejects_decays_and_rate_limits():
+    p = params()
+    f = CommandFilter(p)
+    assert not f.set([math.nan, 0, 0], 0.0) and f.rejected == 1
+    assert f.set([5.0, -5.0, 9.0], 0.0) and f.clamped == 1
+    np.testing.assert_allclose(f.target, [p["max_vx"], -p["max_vy"], p["max_wz"]])
+    f.set([0.2, 0.0, 0.0], 0.0)
+    for i in range(3):
+        f.on_step(0.1 * i)
+    assert f.active[0] == pytest.approx(min(0.2, 3 * p["cmd_step_delta_vx"]))
+    later = p["cmd_timeout_s"] + 1.0
+    assert f.stale(later)
+    for i in range(20):
+        f.on_step(later + i)
+    np.testing.assert_allclose(f.active, 0.0)  # a stale command decays to zero
+
+
+def test_gait_phase_switches_on_touchdown_and_faults_on_a_missing_one():
+    p = params()
+    planner = FootstepPlanner(p)
+    feet = {LEFT: np.array([0.0, 0.07, 0.0]), RIGHT: np.array([0.0, -0.07, 0.0])}
+    planner.start(0.0, RIGHT, feet[RIGHT], OMEGA, 0.0)
+    q, _, _ = nominal_state(p, (0.0, 0.0, 0.0), stance=RIGHT, heading=0.0, p0=(0.0, -0.07), t0=0.0)
+    xi = q.xi
+    plan = planner.tick(0.05, xi, OMEGA, 0.0, feet, swing_contact=True)  # too early: ignored
+    assert plan.stance == RIGHT and not plan.touchdown
+    plan = planner.tick(p["t_nom"], xi, OMEGA, 0.0, feet, swing_contact=True)
+    assert plan.touchdown and plan.stance == LEFT and plan.step_count == 1
+    np.testing.assert_allclose(plan.stance_foot, feet[LEFT])
+    t_end = p["t_nom"] + plan.duration + p["max_overrun"] + 0.01
+    plan = planner.tick(t_end, xi, OMEGA, 0.0, feet, swing_contact=False)
+    assert "no touchdown" in plan.reason
+
+
+def test_no_replanning_in_the_last_50_ms_of_a_step():
+    p = params()
+    planner = FootstepPlanner(p)
+    feet = {LEFT: np.array([0.0, 0.07, 0.0]), RIGHT: np.array([0.0, -0.07, 0.0])}
+    planner.start(0.0, RIGHT, feet[RIGHT], OMEGA, 0.0)
+    q, _, _ = nominal_state(p, (0.0, 0.0, 0.0), stance=RIGHT, heading=0.0, p0=(0.0, -0.07), t0=0.0)
+    before = planner.tick(0.01, q.xi, OMEGA, 0.0, feet, False)
+    frozen = before.footholds.copy()
+    late = planner.duration - 0.5 * p["adapt_cutoff"]
+    after = planner.tick(late, q.xi + np.array([0.05, 0.05]), OMEGA, 0.0, feet, False)
+    np.testing.assert_array_equal(after.footholds, frozen)
+
+
+def test_solver_failure_keeps_the_previous_plan_and_is_counted(monkeypatch):
+    p = params()
+    planner = FootstepPlanner(p)
+    feet = {LEFT: np.array([0.0, 0.07, 0.0]), RIGHT: np.array([0.0, -0.07, 0.0])}
+    planner.start(0.0, RIGHT, feet[RIGHT], OMEGA, 0.0)
+    q, _, _ = nominal_state(p, (0.0, 0.0, 0.0), stance=RIGHT, heading=0.0, p0=(0.0, -0.07), t0=0.0)
+    good = planner.tick(0.01, q.xi, OMEGA, 0.0, feet, False)
+    kept = good.footholds.copy()
+    from bruce_planner.qp import QPResult
+
+    monkeypatch.setattr(planner.qp.backend, "solve",
+                        lambda *a: QPResult(np.full(planner.qp.n, np.nan), -2, 1.0))
+    bad = planner.tick(0.02, q.xi, OMEGA, 0.0, feet, False)
+    assert planner.qp_failures == 1
+    np.testing.assert_array_equal(bad.footholds, kept)
+    assert np.all(np.isfinite(bad.footholds)) and math.isfinite(bad.duration)

@@ -1,0 +1,66 @@
+"""bruce_planner as a process: plans only in WALKING, at its rate; bad /cmd_vel; stale state."""
+
+import math
+import time
+
+import pytest
+
+from bruce_description import model as desc
+
+from .conftest import PARAMS, spin_until
+
+pytestmark = pytest.mark.ros
+
+
+def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_node, node_process):
+    from geometry_msgs.msg import Twist
+
+    from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
+    from bruce_sim.node import _qos
+
+    node = rclpy_node
+    plans, status = [], []
+    node.create_subscription(FootstepPlan, "footstep_plan", plans.append, _qos())
+    node.create_subscription(ControllerStatus, "planner/status", status.append, _qos(10))
+    pub_state = node.create_publisher(RobotState, "robot_state", _qos())
+    pub_ctrl = node.create_publisher(ControllerStatus, "controller_status", _qos(10))
+    pub_cmd = node.create_publisher(Twist, "cmd_vel", _qos(10))
+    node_process("bruce_planner.node", PARAMS / "planner.yaml")
+    robot = desc.default_model()
+    msg = RobotState(valid=True, joint_name=list(desc.JOINT_NAMES), q=robot.stand_joint_positions.tolist(),
+                     dq=[0.0] * 10, left_contact=True, right_contact=True, omega=math.sqrt(9.81 / 0.37))
+    msg.base_pose.position.z = float(robot.stand_qpos[2])
+    msg.base_pose.orientation.w = 1.0
+    msg.dcm.x, msg.dcm.y, msg.dcm.z = 0.05, 0.002, 0.37
+    feeding = {"on": True, "walking": False}
+
+    def feed():
+        if feeding["on"]:
+            msg.header.stamp = node.get_clock().now().to_msg()
+            pub_state.publish(msg)
+        ctrl = ControllerStatus(mode=2 if feeding["walking"] else 1)
+        pub_ctrl.publish(ctrl)
+
+    timer = node.create_timer(0.005, feed)
+    # A stray /cmd_vel while standing does not make it walk.
+    pub_cmd.publish(Twist())
+    assert spin_until(node, lambda: any("standing" in s.reason for s in status), 30.0)
+    assert not plans
+    # WALKING: plans at the replan rate with N footholds.
+    feeding["walking"] = True
+    bad = Twist()
+    bad.linear.x = math.nan
+    pub_cmd.publish(bad)
+    t0 = time.monotonic()
+    assert spin_until(node, lambda: len(plans) > 200, 30.0)
+    rate = len(plans) / (time.monotonic() - t0)
+    last = plans[-1]
+    assert len(last.footholds) == 3 and 0.18 - 1e-9 <= last.step_duration <= 0.30 + 1e-9
+    assert rate > 50  # replans at its own timer (500 Hz nominal; a loaded CI machine is slower)
+    # Stale state: no new plans, and the status says why.
+    feeding["on"] = False
+    assert spin_until(node, lambda: any("stale" in s.reason for s in status[-3:]), 10.0)
+    n = len(plans)
+    spin_until(node, lambda: False, 0.3)
+    assert len(plans) - n <= 2
+    node.destroy_timer(timer)
