@@ -201,7 +201,7 @@ def test_solver_failure_keeps_the_previous_plan_and_is_counted(monkeypatch):
     from bruce_planner.qp import QPResult
 
     monkeypatch.setattr(planner.qp.backend, "solve",
-                        lambda *a: QPResult(np.full(planner.qp.n, np.nan), -2, 1.0))
+                        lambda *a, **kw: QPResult(np.full(planner.qp.n, np.nan), -2, 1.0))
     bad = planner.tick(0.02, q.xi, OMEGA, 0.0, feet, False)
     assert planner.qp_failures == 1
     np.testing.assert_array_equal(bad.footholds, kept)

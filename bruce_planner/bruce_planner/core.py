@@ -154,65 +154,105 @@ class DcmStepQP:
         pat[4 * N, self.ieta] = True
         return pat
 
-    def update_and_solve(self, q: StepQPInput) -> StepQPOutput:
-        p, N = self.p, self.N
-        A, lo, hi, f = self.A, self.lo, self.hi, self.f
-        w = q.omega
-        e_nom = math.exp(w * p["t_nom"])
-        vx, vy, wz = q.cmd
-        f[:] = 0.0
-        if not self._isotropic:
-            raise ValueError("planner weights w_b and w_l must be isotropic (equal x and y)")
+    def _prepare_updates(self) -> None:
+        """Constant entries of A, and flat indices of the entries that change each tick,
+        so an update is a handful of vectorised writes (no per-entry Python loop)."""
+        N, n, A = self.N, self.n, self.A
+        ks = np.arange(1, N + 1)
+        ip, ib = 4 * (ks - 1), 4 * (ks - 1) + 2
         for k in range(1, N + 1):
-            step_is_left = (q.stance == RIGHT) if k % 2 == 1 else (q.stance == LEFT)
-            heading = q.heading + k * wz * p["t_nom"]
-            R = rot2(heading)
-            l_nom, b_nom = nominal_pattern(vx, vy, w, p["t_nom"], p["step_width"], step_is_left, wz)
-            ip, ib = self.ip(k), self.ib(k)
-            rb, rl = R @ b_nom, R @ l_nom
-            f[ib:ib + 2] += -2 * self.wb * rb
-            f[ip:ip + 2] += -2 * self.wl * rl
-            if k >= 2:
-                f[self.ip(k - 1):self.ip(k - 1) + 2] += 2 * self.wl * rl
-            else:
-                f[ip:ip + 2] += -2 * self.wl * q.p0  # l_1 = p_1 - p_0, p_0 known
-            # dynamics rows
             r = 2 * (k - 1)
             for d in range(2):
-                A[r + d, ip + d] = 1.0
-                A[r + d, ib + d] = 1.0
-                if k == 1:
-                    A[r + d, self.ieta] = -(q.xi[d] - q.p0[d]) * math.exp(-w * q.t0)
-                    lo[r + d] = hi[r + d] = q.p0[d]
-                else:
+                A[r + d, self.ip(k) + d] = A[r + d, self.ib(k) + d] = 1.0
+                if k >= 2:
                     A[r + d, self.ip(k - 1) + d] = -1.0
-                    A[r + d, self.ib(k - 1) + d] = -e_nom
-                    lo[r + d] = hi[r + d] = 0.0
-            # reachability rows in the step frame
-            rr = 2 * N + 2 * (k - 1)
-            A[rr:rr + 2, ip:ip + 2] = R.T
-            if k >= 2:
-                A[rr:rr + 2, self.ip(k - 1):self.ip(k - 1) + 2] = -R.T
-                offset = np.zeros(2)
-            else:
-                offset = R.T @ q.p0
-            lmin, lmax = self.step_box(step_is_left)
-            lo[rr:rr + 2] = lmin + offset
-            hi[rr:rr + 2] = lmax + offset
         A[4 * N, self.ieta] = 1.0
-        eta_lo, eta_hi = math.exp(w * p["t_min"]), math.exp(w * p["t_max"])
+        self._i_eta_col = np.array([0 * n + self.ieta, 1 * n + self.ieta])
+        self._i_enom = np.array([(2 * (k - 1) + d) * n + self.ib(k - 1) + d for k in range(2, N + 1)
+                                 for d in range(2)], dtype=int)
+        # R_k^T block of reachability row pair k at columns p_k, and -R_k^T at p_(k-1)
+        rr = 2 * N + 2 * (ks - 1)
+        self._i_rt = np.array([[(rr[j] + a) * n + ip[j] + b for a in range(2) for b in range(2)]
+                               for j in range(N)])
+        self._i_rt_prev = np.array([[(rr[j] + a) * n + ip[j - 1] + b for a in range(2) for b in range(2)]
+                                    for j in range(1, N)], dtype=int).reshape(-1, 4)
+        self._reach = slice(2 * N, 4 * N)
+        self._ip, self._ib = ip, ib
+        # step sides: k odd steps with the swing foot of the current stance
+        self._odd = (ks % 2 == 1)
+        self._s_stance_right = np.where(self._odd, 1.0, -1.0)  # +1 = left foot steps, stance RIGHT
+        self._box = {}
+        for left in (True, False):
+            lmin, lmax = self.step_box(left)
+            self._box[left] = (lmin, lmax)
+
+    def update_and_solve(self, q: StepQPInput) -> StepQPOutput:
+        """Write this tick's values into the fixed pattern and solve. The few changing
+        numbers are computed with Python floats and written with a handful of
+        vectorised numpy calls: on this machine each small numpy call costs several
+        microseconds, more than the arithmetic."""
+        p, N = self.p, self.N
+        if not hasattr(self, "_i_rt"):
+            self._prepare_updates()
+        A, lo, hi = self.A, self.lo, self.hi
+        w = q.omega
+        t_nom, width = p["t_nom"], p["step_width"]
+        e_nom = math.exp(w * t_nom)
+        vx, vy, wz = float(q.cmd[0]), float(q.cmd[1]), float(q.cmd[2])
+        p0x, p0y = float(q.p0[0]), float(q.p0[1])
+        bl = nominal_pattern(vx, vy, w, t_nom, width, True, wz)[1]
+        br = nominal_pattern(vx, vy, w, t_nom, width, False, wz)[1]
+        wbx, wby = float(self.wb[0]), float(self.wb[1])
+        wlx, wly = float(self.wl[0]), float(self.wl[1])
+        f = [0.0] * self.n
+        rt, lo_r, hi_r = [], [], []
+        left_first = q.stance == RIGHT
+        for k in range(N):
+            left = left_first if k % 2 == 0 else not left_first
+            sgn = 1.0 if left else -1.0
+            lx, ly = vx * t_nom, vy * t_nom + sgn * width
+            bx, by = (float(bl[0]), float(bl[1])) if left else (float(br[0]), float(br[1]))
+            h = q.heading + (k + 1) * wz * t_nom
+            c, s_ = math.cos(h), math.sin(h)
+            rlx, rly = c * lx - s_ * ly, s_ * lx + c * ly
+            ip, ib = 4 * k, 4 * k + 2
+            f[ib] = -2 * wbx * (c * bx - s_ * by)
+            f[ib + 1] = -2 * wby * (s_ * bx + c * by)
+            f[ip] += -2 * wlx * rlx
+            f[ip + 1] += -2 * wly * rly
+            if k >= 1:
+                f[ip - 4] += 2 * wlx * rlx
+                f[ip - 3] += 2 * wly * rly
+            rt.append((c, s_, -s_, c))
+            (mnx, mny), (mxx, mxy) = self._box[left]
+            ox, oy = (c * p0x + s_ * p0y, -s_ * p0x + c * p0y) if k == 0 else (0.0, 0.0)
+            lo_r += (mnx + ox, mny + oy)
+            hi_r += (mxx + ox, mxy + oy)
+        f[0] += -2 * wlx * p0x
+        f[1] += -2 * wly * p0y
         f[self.ieta] = -2 * p["w_eta"] * e_nom
-        lo[4 * N], hi[4 * N] = eta_lo, eta_hi
-        res = self.backend.solve(self.H, f, A, lo, hi)
+        self.f[:] = f
+        decay = math.exp(-w * q.t0)
+        A.flat[self._i_eta_col] = (-(float(q.xi[0]) - p0x) * decay, -(float(q.xi[1]) - p0y) * decay)
+        if N > 1:
+            A.flat[self._i_enom] = -e_nom
+            A.flat[self._i_rt_prev] = [[-v for v in r] for r in rt[1:]]
+        A.flat[self._i_rt] = rt
+        lo[0], lo[1] = p0x, p0y
+        hi[0], hi[1] = p0x, p0y
+        lo[self._reach] = lo_r
+        hi[self._reach] = hi_r
+        lo[4 * N], hi[4 * N] = math.exp(w * p["t_min"]), math.exp(w * p["t_max"])
+        res = self.backend.solve(self.H, self.f, A, lo, hi, h_changed=False)  # H is constant
         x = res.x
-        ok = res.status == SOLVED and x is not None and np.all(np.isfinite(x))
-        eta = float(x[self.ieta]) if ok else math.nan
-        duration = math.log(eta) / w if ok and eta > 0 else math.nan
-        foot = np.array([x[self.ip(k):self.ip(k) + 2] for k in range(1, N + 1)]) if ok else None
-        offs = np.array([x[self.ib(k):self.ib(k) + 2] for k in range(1, N + 1)]) if ok else None
-        return StepQPOutput(foot, offs, duration, eta, res.status if ok else (res.status if res.status != SOLVED
-                                                                                 else -10),
-                            res.solve_time_us, x)
+        ok = res.status == SOLVED and x is not None and bool(np.all(np.isfinite(x)))
+        if not ok:
+            return StepQPOutput(None, None, math.nan, math.nan, res.status if res.status != SOLVED else -10,
+                                res.solve_time_us, x)
+        eta = float(x[self.ieta])
+        duration = math.log(eta) / w if eta > 0 else math.nan
+        xs = x[:4 * N].reshape(N, 4)
+        return StepQPOutput(xs[:, 0:2], xs[:, 2:4], duration, eta, SOLVED, res.solve_time_us, x)
 
     def step_box(self, step_is_left: bool):
         """(l_min, l_max) in the step frame; lateral bounds keep the legs from crossing."""

@@ -35,7 +35,8 @@ class QPBackend:
         self.h_pattern = h_pattern.astype(bool)
         self.settings = settings or {}
 
-    def solve(self, H, f, A, lo, hi) -> QPResult:  # pragma: no cover - interface
+    def solve(self, H, f, A, lo, hi, h_changed: bool = True) -> QPResult:  # pragma: no cover - interface
+        """``h_changed=False`` promises H equals the previous call's (skips its update)."""
         raise NotImplementedError
 
 
@@ -52,17 +53,25 @@ class DaqpBackend(QPBackend):
         self.model = None
         self.sense = np.zeros(self.m, dtype=np.int32)
 
-    def solve(self, H, f, A, lo, hi) -> QPResult:
+    def solve(self, H, f, A, lo, hi, h_changed: bool = True) -> QPResult:
         eq = lo == hi
-        self.sense[:] = np.where(eq, 5, 0)
+        sense_changed = self.model is None or not np.array_equal(eq, self._eq)
         t0 = time.perf_counter()
-        H = np.ascontiguousarray(H, dtype=float)
-        A = np.ascontiguousarray(A, dtype=float)
         if self.model is None:
+            self._eq = eq
+            self.sense[:] = np.where(eq, 5, 0)
             self.model = self._daqp.Model()
-            self.model.setup(H, f, A, hi, lo, self.sense)
+            self.model.setup(np.ascontiguousarray(H, dtype=float), f, np.ascontiguousarray(A, dtype=float), hi, lo,
+                             self.sense)
         else:
-            self.model.update(H=H, f=f, A=A, bupper=hi, blower=lo, sense=self.sense)
+            kw = {}
+            if sense_changed:
+                self._eq = eq
+                self.sense[:] = np.where(eq, 5, 0)
+                kw["sense"] = self.sense
+            if h_changed:
+                kw["H"] = H
+            self.model.update(f=f, A=A, bupper=hi, blower=lo, **kw)
         x, _fval, flag, info = self.model.solve()
         dt = (time.perf_counter() - t0) * 1e6
         lam = np.asarray(info.get("lam", np.zeros(self.m))) if isinstance(info, dict) else None
@@ -100,8 +109,8 @@ class OsqpBackend(QPBackend):
             m.data[:] = values
         return m
 
-    def solve(self, H, f, A, lo, hi) -> QPResult:
-        h_vals = H[self._h_rows, self._h_cols]
+    def solve(self, H, f, A, lo, hi, h_changed: bool = True) -> QPResult:
+        h_vals = H[self._h_rows, self._h_cols] if h_changed or self.solver is None else None
         a_vals = A[self._a_rows, self._a_cols]
         t0 = time.perf_counter()
         if self.solver is None:
@@ -112,7 +121,10 @@ class OsqpBackend(QPBackend):
             self.solver.setup(self._csc(h_vals, self._h_rows, self._h_cols, (self.n, self.n)), f,
                               self._csc(a_vals, self._a_rows, self._a_cols, (self.m, self.n)), lo, hi, **opts)
         else:
-            self.solver.update(q=f, l=lo, u=hi, Px=h_vals, Ax=a_vals)
+            if h_vals is None:
+                self.solver.update(q=f, l=lo, u=hi, Ax=a_vals)
+            else:
+                self.solver.update(q=f, l=lo, u=hi, Px=h_vals, Ax=a_vals)
         res = self.solver.solve(raise_error=False)
         dt = (time.perf_counter() - t0) * 1e6
         ok = res.info.status_val == 1  # OSQP_SOLVED
