@@ -30,7 +30,7 @@ def bench_ticks(solver: str, seconds: float, params_dir=None) -> dict:
     walker.start_on_nominal((0.3, 0.0, 0.0))
     tick_us, qp_us = [], []
     clock = time.perf_counter
-    pushes = {1.0: (0.5, 0.0), 2.0: (0.0, 0.4), 3.0: (-0.4, 0.0), 4.0: (0.0, -0.4)}  # m/s velocity kicks
+    pushes = {1.0: (0.3, 0.0), 2.5: (0.0, 0.25), 4.0: (-0.3, 0.0), 5.5: (0.0, -0.25)}  # m/s velocity kicks
     while walker.t < seconds:
         kick = None
         for t_push, dv in list(pushes.items()):
@@ -41,7 +41,10 @@ def bench_ticks(solver: str, seconds: float, params_dir=None) -> dict:
         walker.step(kick)
         tick_us.append((clock() - t0) * 1e6)
         qp_us.append(walker.planner.last_qp_us)
-    return {"solver": solver, "planner_tick_us": percentiles(tick_us), "qp_solve_us": percentiles(qp_us),
+        if not walker.viable():
+            break
+    return {"solver": solver, "lipm_fell": not walker.viable(), "sim_seconds": walker.t,
+            "planner_tick_us": percentiles(tick_us), "qp_solve_us": percentiles(qp_us),
             "qp_failures": walker.planner.qp_failures, "steps": walker.planner.step_count}
 
 
