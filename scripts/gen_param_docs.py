@@ -13,10 +13,13 @@ from bruce_planner.config import NODE_NAME as PLANNER_NODE
 from bruce_planner.config import PLANNER_PARAMS
 from bruce_sim.config import NODE_NAME as SIM_NODE
 from bruce_sim.config import SIM_PARAMS
+from bruce_wbc.config import NODE_NAME as WBC_NODE
+from bruce_wbc.config import WBC_PARAMS
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
 NODES = [(SIM_NODE, "params/sim.yaml", SIM_PARAMS), (ESTIMATOR_NODE, "params/estimator.yaml", ESTIMATOR_PARAMS),
-         (PLANNER_NODE, "params/planner.yaml", PLANNER_PARAMS), (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS)]
+         (PLANNER_NODE, "params/planner.yaml", PLANNER_PARAMS), (WBC_NODE, "params/wbc.yaml", WBC_PARAMS),
+         (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS)]
 
 
 def render() -> str:

@@ -11,11 +11,14 @@ from bruce_planner.config import NODE_NAME as PLANNER_NODE
 from bruce_planner.config import PLANNER_PARAMS
 from bruce_sim.config import NODE_NAME as SIM_NODE
 from bruce_sim.config import SIM_PARAMS
+from bruce_wbc.config import NODE_NAME as WBC_NODE
+from bruce_wbc.config import WBC_PARAMS
 
 from .conftest import PARAMS
 
 SCHEMAS = [(SIM_NODE, SIM_PARAMS, "sim.yaml"), (HOLD_NODE, HOLD_PARAMS, "hold.yaml"),
-           (ESTIMATOR_NODE, ESTIMATOR_PARAMS, "estimator.yaml"), (PLANNER_NODE, PLANNER_PARAMS, "planner.yaml")]
+           (ESTIMATOR_NODE, ESTIMATOR_PARAMS, "estimator.yaml"), (PLANNER_NODE, PLANNER_PARAMS, "planner.yaml"),
+           (WBC_NODE, WBC_PARAMS, "wbc.yaml")]
 
 
 @pytest.mark.parametrize("node,schema,fname", SCHEMAS)

@@ -1,0 +1,40 @@
+"""Parameters of the WBC node (paper Table II, section V)."""
+
+from bruce_description.params import Param
+
+NODE_NAME = "bruce_wbc"
+
+
+def _v3(name, default, desc, lo=0.0, hi=1e6):
+    return Param(name, "float_array", list(default), desc, min=lo, max=hi, length=3)
+
+
+WBC_PARAMS = (
+    _v3("lin_w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II"),
+    _v3("lin_kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
+    _v3("lin_kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),
+    _v3("ang_w", (1.0, 1.0, 1.0), "angular momentum task weight"),
+    _v3("ang_kd", (10.0, 10.0, 1.0), "angular momentum damping Kd [1/s] (eq. 13)"),
+    _v3("torso_w", (10.0, 10.0, 10.0), "torso orientation task weight"),
+    _v3("torso_kp", (500.0, 500.0, 200.0), "torso orientation Kp [1/s^2]"),
+    _v3("torso_kd", (25.0, 25.0, 20.0), "torso orientation Kd [1/s]"),
+    _v3("contact_w", (1000.0, 1000.0, 1000.0), "stance contact (zero acceleration) task weight"),
+    _v3("swing_w", (10.0, 10.0, 10.0), "swing ankle position task weight"),
+    _v3("swing_kp", (100.0, 100.0, 100.0), "swing ankle position Kp [1/s^2]"),
+    _v3("swing_kd", (10.0, 10.0, 10.0), "swing ankle position Kd [1/s]"),
+    _v3("swing_ori_w", (0.0, 1.0, 1.0), "swing foot orientation weight (roll unused on a line foot, pitch, yaw)"),
+    _v3("swing_ori_kp", (0.0, 50.0, 300.0), "swing foot orientation Kp (low pitch gain for blind walking)"),
+    _v3("swing_ori_kd", (0.0, 10.0, 50.0), "swing foot orientation Kd"),
+    Param("w_qdd", "float", 1e-4, "regularisation weight of qdd", min=0.0, max=1.0),
+    Param("w_force", "float", 1e-4, "regularisation weight of the contact forces", min=0.0, max=1.0),
+    Param("friction", "float", 0.5, "friction coefficient of the pyramid (11)", min=0.01, max=2.0),
+    Param("f_min", "float", 1.0, "normal force lower bound per stance contact point [N]", min=0.0, max=100.0),
+    Param("f_max", "float", 100.0, "normal force upper bound per stance contact point [N]", min=1.0, max=1000.0),
+    Param("solver", "str", "daqp", "QP backend", choices=("daqp", "osqp")),
+    Param("osqp_eps", "float", 1e-4, "OSQP absolute and relative tolerance", min=1e-10, max=1e-1),
+    Param("stand_com_height", "float", 0.36, "CoM height above the feet while standing and walking [m]",
+          min=0.2, max=0.45),
+    Param("joint_kp", "float", 0.0, "joint PD stiffness sent with the torques (eq. 15) [N m/rad]", min=0.0,
+          max=100.0),
+    Param("joint_kd", "float", 0.2, "joint PD damping sent with the torques [N m s/rad]", min=0.0, max=10.0),
+)

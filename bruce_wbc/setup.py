@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = "bruce_wbc"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="BRUCE walking stack developers",
+    description="Weighted-QP whole-body controller of BRUCE (paper V) as a ROS 2 node.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "bruce-wbc = bruce_wbc.node:main",
+        ],
+    },
+)

@@ -1,0 +1,28 @@
+# bruce_wbc: weighted-QP whole-body controller, paper Table II and section V (bruce_wbc/bruce_wbc/config.py).
+bruce_wbc:
+  ros__parameters:
+    lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
+    lin_kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]
+    lin_kd: [5.0, 5.0, 10.0]  # linear momentum Kd on the CoM velocity [1/s]
+    ang_w: [1.0, 1.0, 1.0]  # angular momentum task weight
+    ang_kd: [10.0, 10.0, 1.0]  # angular momentum damping Kd [1/s] (eq. 13)
+    torso_w: [10.0, 10.0, 10.0]  # torso orientation task weight
+    torso_kp: [500.0, 500.0, 200.0]  # torso orientation Kp [1/s^2]
+    torso_kd: [25.0, 25.0, 20.0]  # torso orientation Kd [1/s]
+    contact_w: [1000.0, 1000.0, 1000.0]  # stance contact (zero acceleration) task weight
+    swing_w: [10.0, 10.0, 10.0]  # swing ankle position task weight
+    swing_kp: [100.0, 100.0, 100.0]  # swing ankle position Kp [1/s^2]
+    swing_kd: [10.0, 10.0, 10.0]  # swing ankle position Kd [1/s]
+    swing_ori_w: [0.0, 1.0, 1.0]  # swing foot orientation weight (roll unused on a line foot, pitch, yaw)
+    swing_ori_kp: [0.0, 50.0, 300.0]  # swing foot orientation Kp (low pitch gain for blind walking)
+    swing_ori_kd: [0.0, 10.0, 50.0]  # swing foot orientation Kd
+    w_qdd: 0.0001  # regularisation weight of qdd
+    w_force: 0.0001  # regularisation weight of the contact forces
+    friction: 0.5  # friction coefficient of the pyramid (11)
+    f_min: 1.0  # normal force lower bound per stance contact point [N]
+    f_max: 100.0  # normal force upper bound per stance contact point [N]
+    solver: "daqp"  # QP backend
+    osqp_eps: 0.0001  # OSQP absolute and relative tolerance
+    stand_com_height: 0.36  # CoM height above the feet while standing and walking [m]
+    joint_kp: 0.0  # joint PD stiffness sent with the torques (eq. 15) [N m/rad]
+    joint_kd: 0.2  # joint PD damping sent with the torques [N m s/rad]

@@ -1,0 +1,195 @@
+"""bruce_wbc core: task blocks against finite differences, (10) against RNEA, static balance,
+and standing in MuJoCo with the estimator in the loop."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from bruce_description import model as desc
+from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
+from bruce_description.params import load_node_params
+from bruce_estimator.config import ESTIMATOR_PARAMS
+from bruce_estimator.config import NODE_NAME as EST_NODE
+from bruce_estimator.core import ComplementaryEstimator, EstimatorSample
+from bruce_sim.config import NODE_NAME as SIM_NODE
+from bruce_sim.config import SIM_PARAMS
+from bruce_sim.physics import SimPhysics
+from bruce_wbc.config import NODE_NAME, WBC_PARAMS
+from bruce_wbc.core import CONTACTS, WbcReference, WholeBodyController
+
+from .conftest import PARAMS
+
+G = 9.81
+
+
+def params(**over):
+    return load_node_params(NODE_NAME, WBC_PARAMS, PARAMS / "wbc.yaml", over)
+
+
+def random_state(seed=0, scale=0.5):
+    robot = desc.default_model()
+    rng = np.random.default_rng(seed)
+    rot = pin.rpy.rpyToMatrix(*rng.normal(0, 0.1, 3))
+    return (np.array([0.02, -0.01, 0.42]), rot, rng.normal(0, scale, 3), rng.normal(0, scale, 3),
+            robot.stand_joint_positions + rng.normal(0, 0.1, 10), rng.normal(0, scale * 2, 10))
+
+
+def standing_reference(wbc, p):
+    feet = np.mean([wbc.data.oMf[f].translation for f in wbc.contact_ids], axis=0)
+    return WbcReference(np.array([feet[0], feet[1], feet[2] + p["stand_com_height"]]), np.zeros(3), np.eye(3),
+                        {"l": True, "r": True})
+
+
+def integrate(wbc, h):
+    """Configuration and velocity a step h along v (qdd = 0)."""
+    return pin.integrate(wbc.model, wbc.q, wbc.v * h)
+
+
+def test_task_jacobians_and_drifts_match_finite_differences():
+    p = params()
+    wbc = WholeBodyController(p)
+    state = random_state(1)
+    wbc.set_state(*state)
+    ref = standing_reference(wbc, p)
+    ref.swing_pos = {"r": (np.zeros(3), np.zeros(3), np.zeros(3))}
+    base = {name: (J.copy(), drift.copy()) for name, J, drift, _a, _w in wbc.tasks(ref)}
+    q0, v0 = wbc.q.copy(), wbc.v.copy()
+    m, d = wbc.model, wbc.model.createData()
+    h = 1e-6
+
+    def task_velocity(q, v):
+        """The task-space velocities, computed independently of the controller's matrices."""
+        pin.forwardKinematics(m, d, q, v)
+        pin.updateFramePlacements(m, d)
+        pin.ccrba(m, d, q, v)
+        out = {"linear_momentum": d.hg.linear.copy(), "angular_momentum": d.hg.angular.copy(),
+               "torso_orientation": pin.getFrameVelocity(m, d, wbc.base_id, pin.LOCAL_WORLD_ALIGNED).angular.copy()}
+        for j in range(len(CONTACTS)):
+            out[f"contact_{j}"] = pin.getFrameVelocity(m, d, wbc.contact_ids[j], pin.LOCAL_WORLD_ALIGNED).linear.copy()
+        out["swing_position_r"] = pin.getFrameVelocity(m, d, wbc.ankle_ids["r"], pin.LOCAL_WORLD_ALIGNED).linear.copy()
+        return out
+
+    vel0 = task_velocity(q0, v0)
+    vel1 = task_velocity(pin.integrate(m, q0, v0 * h), v0)  # along the motion, qdd = 0: the drift
+    rng = np.random.default_rng(2)
+    dv = rng.normal(size=wbc.nv)
+    vel2 = task_velocity(q0, v0 + h * dv)  # a velocity change: the Jacobian
+    for name, (J, drift) in base.items():
+        if name.startswith("swing_orientation"):
+            continue
+        np.testing.assert_allclose(J @ v0, vel0[name], atol=1e-9, err_msg=name)
+        np.testing.assert_allclose((vel2[name] - vel0[name]) / h, J @ dv, atol=2e-4, err_msg=name)
+        np.testing.assert_allclose((vel1[name] - vel0[name]) / h, drift, atol=2e-3 * (1 + np.abs(drift).max()),
+                                   err_msg=name)
+
+
+def test_torques_of_eq10_equal_rnea_with_the_solved_accelerations_and_forces():
+    p = params()
+    wbc = WholeBodyController(p)
+    wbc.set_state(*random_state(3, scale=0.2))
+    out = wbc.solve(standing_reference(wbc, p))
+    assert out.status == 1
+    m, d = wbc.model, wbc.model.createData()
+    fext = pin.StdVec_Force()
+    for _ in range(m.njoints):
+        fext.append(pin.Force.Zero())
+    tau_rnea = pin.rnea(m, d, wbc.q, wbc.v, out.qdd)
+    for j, fid in enumerate(wbc.contact_ids):
+        J = pin.computeFrameJacobian(m, d, wbc.q, fid, pin.LOCAL_WORLD_ALIGNED)[0:3]
+        tau_rnea = tau_rnea - J.T @ out.forces[j]
+    assert np.abs(tau_rnea[0:6]).max() < 1e-8  # (8b) holds
+    unclamped = np.abs(tau_rnea[6:]) < desc.TORQUE_LIMIT
+    np.testing.assert_allclose(out.tau[unclamped], tau_rnea[6:][unclamped], atol=1e-8)
+
+
+def test_static_double_support_balances_gravity_with_gravity_compensation_torques():
+    p = params()
+    wbc = WholeBodyController(p)
+    robot = desc.default_model()
+    wbc.set_state(robot.stand_qpos[0:3], np.eye(3), np.zeros(3), np.zeros(3), robot.stand_joint_positions,
+                  np.zeros(10))
+    ref = standing_reference(wbc, p)
+    ref.com_pos = wbc.com.copy()  # already at the reference: nothing to accelerate
+    out = wbc.solve(ref)
+    assert out.status == 1
+    assert out.forces[:, 2].sum() == pytest.approx(wbc.mass * G, rel=1e-3)
+    np.testing.assert_allclose(out.qdd, 0.0, atol=2e-2)
+    # gravity compensation: tau = g(q) - Jc^T f on the joints, with qdd ~ 0
+    m, d = wbc.model, wbc.model.createData()
+    grav = pin.computeGeneralizedGravity(m, d, wbc.q)
+    np.testing.assert_allclose(out.tau, (grav - wbc.jc.T @ out.forces.ravel())[6:], atol=0.05)
+    mu = p["friction"]
+    for f in out.forces:  # friction pyramid and bounds (11)
+        assert p["f_min"] - 1e-6 <= f[2] <= p["f_max"] + 1e-6
+        assert abs(f[0]) <= mu * f[2] + 1e-6 and abs(f[1]) <= mu * f[2] + 1e-6
+
+
+def test_swing_foot_gets_no_force():
+    p = params()
+    wbc = WholeBodyController(p)
+    wbc.set_state(*random_state(4, scale=0.1))
+    ref = standing_reference(wbc, p)
+    ref.stance = {"l": True, "r": False}
+    ref.swing_pos = {"r": (wbc.data.oMf[wbc.ankle_ids["r"]].translation + [0, 0, 0.03], np.zeros(3), np.zeros(3))}
+    out = wbc.solve(ref)
+    assert out.status == 1
+    np.testing.assert_allclose(out.forces[2:], 0.0, atol=1e-7)
+
+
+@pytest.fixture(scope="module")
+def standing_run():
+    """30 s standing in MuJoCo (sensor noise on) with the estimator; a 2 cm CoM height step at 15 s."""
+    p = params()
+    sim = SimPhysics(load_node_params(SIM_NODE, SIM_PARAMS, PARAMS / "sim.yaml", {"sensor_noise": True}))
+    est = ComplementaryEstimator(load_node_params(EST_NODE, ESTIMATOR_PARAMS, PARAMS / "estimator.yaml"))
+    est.reset(base_pos=sim.ground_truth().base_pos)
+    wbc = WholeBodyController(p)
+    stand = ActuatorCommand(MODE_DIRECT_FORCE, sim.robot.stand_joint_positions, np.zeros(10), np.zeros(10),
+                            np.full(10, 60.0), np.full(10, 1.0))
+    ref, log = None, {"tilt": [], "com_z": [], "ref_z": [], "residual": [], "friction": [], "status": []}
+    n = desc.N_JOINTS
+    while sim.time < 30.0:
+        s = sim.sensors()
+        e = est.update(EstimatorSample(s.time, s.q, s.dq, s.gyro, s.accel, s.contacts))
+        if not e.valid:
+            sim.set_command(stand)
+            sim.step()
+            continue
+        wbc.set_state(e.base_pos, e.base_rot, e.base_linvel, e.base_angvel, e.q, e.dq)
+        if ref is None:
+            ref = standing_reference(wbc, p)
+        if sim.time >= 15.0 and "stepped" not in log:
+            ref.com_pos[2] -= 0.02
+            log["stepped"] = sim.time
+        out = wbc.solve(ref)
+        f = out.forces
+        log["status"].append(out.status)
+        log["residual"].append(out.floating_base_residual)
+        log["friction"].append(max(np.abs(f[:, 0:2]).max(axis=1) - p["friction"] * f[:, 2]))
+        sim.set_command(ActuatorCommand(MODE_DIRECT_FORCE, e.q.copy(), np.zeros(n), out.tau, np.full(n, p["joint_kp"]),
+                                        np.full(n, p["joint_kd"])))
+        sim.step()
+        log["tilt"].append(math.degrees(sim.torso_tilt()))
+        log["com_z"].append((sim.time, sim.ground_truth().com_pos[2]))
+        log["ref_z"].append(ref.com_pos[2])
+    return log
+
+
+def test_stands_30_s_with_the_torso_within_2_deg(standing_run):
+    assert all(s == 1 for s in standing_run["status"])
+    assert max(standing_run["tilt"]) < 2.0
+
+
+def test_constraints_hold_at_every_closed_loop_solve(standing_run):
+    assert max(standing_run["residual"]) < 1e-8  # floating-base equality (8b)
+    assert max(standing_run["friction"]) < 1e-6  # friction pyramid (11)
+
+
+def test_tracks_a_com_height_step(standing_run):
+    t_step = standing_run["stepped"]
+    before = [z for t, z in standing_run["com_z"] if t_step - 1.0 < t < t_step]
+    after = [z for t, z in standing_run["com_z"] if t > t_step + 1.0]
+    assert np.mean(before) - np.mean(after) == pytest.approx(0.02, abs=0.003)
+    assert np.std(after) < 1e-3
