@@ -11,8 +11,8 @@ pytestmark = pytest.mark.ros
 
 
 def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_process):
+    from bruce_description.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import RobotState
-    from bruce_sim.node import _qos
 
     states = []
     rclpy_node.create_subscription(RobotState, "robot_state", states.append, _qos())

@@ -15,8 +15,8 @@ pytestmark = pytest.mark.ros
 def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_node, node_process):
     from geometry_msgs.msg import Twist
 
+    from bruce_description.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
-    from bruce_sim.node import _qos
 
     node = rclpy_node
     plans, status = [], []

@@ -22,8 +22,8 @@ class Probe:
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
 
+        from bruce_description.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import FootContacts, JointCommand
-        from bruce_sim.node import _qos
 
         self.node = node
         self.msgs = {"js": [], "imu": [], "contacts": [], "clock": [], "diag": []}
@@ -165,7 +165,7 @@ def test_main_job_brings_up_the_robot_standing(ros_domain, tmp_path):
 def _stand_for_10_s(rclpy_node, node_process, mode):
     from nav_msgs.msg import Odometry
 
-    from bruce_sim.node import _qos
+    from bruce_description.ros_runtime import reliable_qos as _qos
 
     truth = []
     rclpy_node.create_subscription(Odometry, "sim/ground_truth", truth.append, _qos())

@@ -11,9 +11,9 @@ from __future__ import annotations
 import sys
 
 from bruce_description import model as desc
+from bruce_description import ros_runtime
 from bruce_description.joint_command import MODE_DIRECT_FORCE
 from bruce_description.params import Param, ParameterError, declare_and_load
-from bruce_description.rosenv import apply_ros_env_defaults
 
 NODE_NAME = "bruce_hold"
 HOLD_PARAMS = (
@@ -23,20 +23,20 @@ HOLD_PARAMS = (
 
 
 def main(argv=None) -> int:
-    apply_ros_env_defaults()
     import rclpy
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from bruce_description.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import JointCommand
-    from bruce_sim.node import _qos, make_executor, spin_quietly
 
-    rclpy.init(args=sys.argv if argv is None else argv)
+    stop = ros_runtime.init(sys.argv if argv is None else argv)
     node = Node(NODE_NAME)
     try:
         p = declare_and_load(node, HOLD_PARAMS)
     except ParameterError as exc:
         print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
         return 2
     n = desc.N_JOINTS
     cmd = JointCommand(mode=MODE_DIRECT_FORCE, name=list(desc.JOINT_NAMES),
@@ -49,14 +49,7 @@ def main(argv=None) -> int:
         pub.publish(cmd)
 
     node.create_subscription(JointState, "joint_states", on_state, _qos())
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        spin_quietly(executor)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_runtime.run_node(node, stop)
 
 
 if __name__ == "__main__":

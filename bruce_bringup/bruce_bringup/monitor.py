@@ -20,7 +20,7 @@ class TopicMonitor:
     def __init__(self, node, topics: dict = TOPICS):
         import importlib
 
-        from bruce_sim.node import _qos
+        from bruce_description.ros_runtime import reliable_qos as _qos
 
         self.node = node
         self.counts = {t: 0 for t in topics}

@@ -15,8 +15,9 @@ import time
 import numpy as np
 
 from bruce_description import model as desc
+from bruce_description import ros_runtime
 from bruce_description.params import ParameterError, declare_and_load
-from bruce_description.rosenv import apply_ros_env_defaults, from_ros_time
+from bruce_description.rosenv import from_ros_time
 
 from .config import ESTIMATOR_PARAMS, NODE_NAME
 from .core import ComplementaryEstimator, EstimatorSample
@@ -32,8 +33,8 @@ class EstimatorNode:
         from rclpy.node import Node
         from sensor_msgs.msg import Imu, JointState
 
+        from bruce_description.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import FootContacts, RobotState
-        from bruce_sim.node import _qos
 
         self.node = Node(NODE_NAME)
         self.log = self.node.get_logger()
@@ -154,26 +155,16 @@ class EstimatorNode:
 
 
 def main(argv=None) -> int:
-    apply_ros_env_defaults()
     import rclpy
 
-    from bruce_sim.node import make_executor, spin_quietly
-
-    rclpy.init(args=sys.argv if argv is None else argv)
+    stop = ros_runtime.init(sys.argv if argv is None else argv)
     try:
         en = EstimatorNode()
     except ParameterError as exc:
         print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
-    executor.add_node(en.node)
-    try:
-        spin_quietly(executor)
-    finally:
-        en.node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_runtime.run_node(en.node, stop)
 
 
 if __name__ == "__main__":

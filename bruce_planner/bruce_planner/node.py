@@ -16,8 +16,9 @@ import numpy as np
 import pinocchio as pin
 
 from bruce_description import model as desc
+from bruce_description import ros_runtime
 from bruce_description.params import ParameterError, declare_and_load
-from bruce_description.rosenv import apply_ros_env_defaults, from_ros_time, to_ros_time
+from bruce_description.rosenv import from_ros_time, to_ros_time
 
 from .config import NODE_NAME, PLANNER_PARAMS
 from .core import LEFT, RIGHT, FootstepPlanner
@@ -30,9 +31,9 @@ class PlannerNode:
         from geometry_msgs.msg import Twist
         from rclpy.node import Node
 
+        from bruce_description.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
         from bruce_msgs.srv import SetMode
-        from bruce_sim.node import _qos
 
         self.node = Node(NODE_NAME)
         self.log = self.node.get_logger()
@@ -147,26 +148,16 @@ class PlannerNode:
 
 
 def main(argv=None) -> int:
-    apply_ros_env_defaults()
     import rclpy
 
-    from bruce_sim.node import make_executor, spin_quietly
-
-    rclpy.init(args=sys.argv if argv is None else argv)
+    stop = ros_runtime.init(sys.argv if argv is None else argv)
     try:
         pn = PlannerNode()
     except ParameterError as exc:
         print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
-    executor.add_node(pn.node)
-    try:
-        spin_quietly(executor)
-    finally:
-        pn.node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_runtime.run_node(pn.node, stop)
 
 
 if __name__ == "__main__":

@@ -21,9 +21,11 @@ import threading
 import time
 
 from bruce_description import model as desc
+from bruce_description import ros_runtime
 from bruce_description.joint_command import CommandRejected, parse_command
 from bruce_description.params import ParameterError, declare_and_load
-from bruce_description.rosenv import apply_ros_env_defaults, from_ros_time, to_ros_time
+from bruce_description.ros_runtime import reliable_qos
+from bruce_description.rosenv import from_ros_time, to_ros_time
 
 from .config import NODE_NAME, SIM_PARAMS
 from .physics import SimPhysics
@@ -31,10 +33,7 @@ from .physics import SimPhysics
 GROUND_TRUTH_DECIMATION = 5  # /sim/ground_truth at publish_rate / 5
 
 
-def _qos(depth: int = 100):
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class SimNode:
@@ -68,14 +67,14 @@ class SimNode:
         self._stop = threading.Event()
 
         n = self.node
-        self.pub_clock = n.create_publisher(Clock, "/clock", _qos(10))
-        self.pub_js = n.create_publisher(JointState, "joint_states", _qos())
-        self.pub_imu = n.create_publisher(Imu, "imu", _qos())
-        self.pub_contacts = n.create_publisher(FootContacts, "foot_contacts", _qos())
-        self.pub_gt = n.create_publisher(Odometry, "sim/ground_truth", _qos())
-        self.pub_com = n.create_publisher(PointStamped, "sim/com", _qos())
-        self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))
-        n.create_subscription(JointCommand, "joint_commands", self._on_command, _qos())
+        self.pub_clock = n.create_publisher(Clock, "/clock", reliable_qos(10))
+        self.pub_js = n.create_publisher(JointState, "joint_states", reliable_qos())
+        self.pub_imu = n.create_publisher(Imu, "imu", reliable_qos())
+        self.pub_contacts = n.create_publisher(FootContacts, "foot_contacts", reliable_qos())
+        self.pub_gt = n.create_publisher(Odometry, "sim/ground_truth", reliable_qos())
+        self.pub_com = n.create_publisher(PointStamped, "sim/com", reliable_qos())
+        self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
+        n.create_subscription(JointCommand, "joint_commands", self._on_command, reliable_qos())
         n.create_service(ApplyPush, "sim/apply_push", self._on_push)
         n.create_service(Trigger, "sim/reset", self._on_reset)
         n.create_service(StepSim, "sim/step", self._on_step)
@@ -287,31 +286,12 @@ class SimNode:
                 self.viewer.sync()
 
 
-def make_executor():
-    """A SingleThreadedExecutor. (rclpy's EventsExecutor was measured here to hold the
-    GIL at 100 % CPU when spun on a background thread, starving the physics loop.)"""
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor()
-
-
-def spin_quietly(executor) -> None:
-    """executor.spin() that ends without a traceback when the context shuts down."""
-    from rclpy.executors import ExternalShutdownException
-
-    try:
-        executor.spin()
-    except (ExternalShutdownException, KeyboardInterrupt):
-        pass
-
-
 def main(argv=None) -> int:
-    apply_ros_env_defaults()
     import rclpy
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv if argv is None else argv
-    rclpy.init(args=argv)
+    stop = ros_runtime.init(argv)
     remove_ros_args(argv)
     try:
         sim_node = SimNode(args=None)
@@ -319,20 +299,18 @@ def main(argv=None) -> int:
         print(f"bruce_sim: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
+    sim_node._stop = stop  # SIGINT/SIGTERM end the physics loop
+    executor = ros_runtime.make_executor()
     executor.add_node(sim_node.node)
-    spin = threading.Thread(target=spin_quietly, args=(executor,), name="bruce_sim-executor", daemon=True)
+    spin = threading.Thread(target=ros_runtime.spin_until_stopped, args=(executor, stop),
+                            name="bruce_sim-executor", daemon=True)
     spin.start()
     try:
         sim_node.run()
-    except KeyboardInterrupt:
-        pass
     finally:
         sim_node.stop()
-        executor.shutdown(timeout_sec=1.0)
-        sim_node.node.destroy_node()
-        rclpy.try_shutdown()
-        spin.join(timeout=2.0)
+        spin.join(timeout=5.0)  # the executor thread is out of spin_once before the node goes
+        ros_runtime.shutdown(executor, sim_node.node)
     return 0
 
 

@@ -1,0 +1,81 @@
+"""Start-up and orderly shutdown of a node process (rclpy imported lazily).
+
+rclpy's own signal handler shuts the context down while callbacks may still
+be running (a timer publishing into a dead context, a spin thread inside
+``wait`` while its node is destroyed), which was seen here to end a node with
+an exception or a segfault under load. Instead, SIGINT/SIGTERM only set an
+event; the node's loop sees it, stops spinning, and only then the node is
+destroyed and the context shut down.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+from .rosenv import apply_ros_env_defaults
+
+SPIN_PERIOD_S = 0.05  # how often a spinning loop looks at the stop event
+
+
+def init(argv=None) -> threading.Event:
+    """rclpy.init without rclpy's signal handlers; returns the stop event."""
+    apply_ros_env_defaults()
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(_signum, _frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop
+
+
+def make_executor():
+    """A SingleThreadedExecutor. (rclpy's EventsExecutor was measured here to hold the
+    GIL at 100 % CPU when spun on a background thread, starving the physics loop.)"""
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def spin_until_stopped(executor, stop: threading.Event) -> None:
+    import rclpy
+
+    while not stop.is_set() and rclpy.ok():
+        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+
+
+def shutdown(executor, *nodes) -> None:
+    """After spinning has stopped: remove and destroy the nodes, then shut rclpy down."""
+    import rclpy
+
+    for node in nodes:
+        executor.remove_node(node)
+    executor.shutdown(timeout_sec=1.0)
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def run_node(node, stop: threading.Event) -> int:
+    """Spin one node until SIGINT/SIGTERM, then shut down in order."""
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        spin_until_stopped(executor, stop)
+    finally:
+        shutdown(executor, node)
+    return 0
+
+
+def reliable_qos(depth: int = 100):
+    """Reliable, keep-last QoS of the robot's streams (a best-effort subscriber still matches)."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
