@@ -26,3 +26,12 @@ bruce_wbc:
     stand_com_height: 0.36  # CoM height above the feet while standing and walking [m]
     joint_kp: 0.0  # joint PD stiffness sent with the torques (eq. 15) [N m/rad]
     joint_kd: 0.2  # joint PD damping sent with the torques [N m s/rad]
+    state_timeout_s: 0.05  # RobotState older than this -> FAULT [s]
+    plan_timeout_s: 0.05  # no FootstepPlan for this long while walking -> FAULT [s]
+    fall_tilt: 0.7854  # torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)
+    rearm_tilt: 0.35  # a STANDING request re-arms only below this tilt [rad]
+    no_contact_timeout: 0.5  # no foot contact for this long -> FALLEN [s]
+    qp_fail_ticks: 5  # QP failures in a row (previous torques held) before FAULT
+    settle_speed: 0.05  # walking -> standing once the CoM is slower than this [m/s]
+    damping_kd: 1.0  # joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]
+    control_rate_hz: 1000.0  # rate of the control loop when not driven by RobotState [Hz]
