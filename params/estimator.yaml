@@ -1,4 +1,4 @@
-# bruce_estimator: complementary-filter state estimation (bruce_estimator/bruce_estimator/config.py).
+# bruce_estimator: generated from bruce_estimator.config.ESTIMATOR_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_estimator:
   ros__parameters:
     orientation_gain: 0.5  # accelerometer correction of the attitude [1/s] (time constant of the tilt convergence = 1/gain)
@@ -13,6 +13,7 @@ bruce_estimator:
     contact_debounce_on: 2  # samples a foot switch must stay closed to count as contact
     contact_debounce_off: 2  # samples a foot must stay open to count as lifted
     input_timeout_s: 0.05  # no joint/IMU input for this long -> state invalid [s]
+    sim_time_wall_timeout_s: 0.5  # with use_sim_time (a lockstep sim may stall under load), the wall-clock input watchdog uses this instead of input_timeout_s [s]
     max_dt: 0.05  # larger gaps between samples are not integrated over [s]
     min_com_height: 0.1  # lower bound of the CoM height used for omega [m]
     odom_decimation: 10  # publish /odom every N estimates

@@ -1,4 +1,4 @@
-# bruce_wbc: weighted-QP whole-body controller, paper Table II and section V (bruce_wbc/bruce_wbc/config.py).
+# bruce_wbc: generated from bruce_wbc.config.WBC_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_wbc:
   ros__parameters:
     lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
@@ -26,7 +26,9 @@ bruce_wbc:
     stand_com_height: 0.36  # CoM height above the feet while standing and walking [m]
     joint_kp: 0.0  # joint PD stiffness sent with the torques (eq. 15) [N m/rad]
     joint_kd: 0.2  # joint PD damping sent with the torques [N m s/rad]
+    auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)
     state_timeout_s: 0.05  # RobotState older than this -> FAULT [s]
+    sim_time_wall_timeout_s: 0.5  # with use_sim_time, the wall-clock RobotState watchdog uses this instead of state_timeout_s (a lockstep sim may stall under load) [s]
     plan_timeout_s: 0.05  # no FootstepPlan for this long while walking -> FAULT [s]
     fall_tilt: 0.7854  # torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)
     rearm_tilt: 0.35  # a STANDING request re-arms only below this tilt [rad]

@@ -159,7 +159,8 @@ def test_main_job_brings_up_the_robot_standing(ros_domain, tmp_path):
                           "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "standing: yes" in out.stdout and "estimate valid: yes" in out.stdout
-    assert "stopped {'estimator': 0, 'hold': 0, 'sim': 0}" in out.stdout
+    assert "controller: standing" in out.stdout
+    assert "stopped {'wbc': 0, 'estimator': 0, 'sim': 0}" in out.stdout
 
 
 def _stand_for_10_s(rclpy_node, node_process, mode):

@@ -25,8 +25,11 @@ def _graph_specs(args, lockstep: bool) -> list:
     sim_args = ["-p", f"time_mode:={'lockstep' if lockstep else 'realtime'}"]
     if getattr(args, "viewer", False):
         sim_args += ["-p", "viewer:=true"]
-    return [node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=True),
-            node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=True),
+    controller = (node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=True)
+                  if getattr(args, "hold", False) else
+                  node_spec("wbc", "bruce_wbc.node", args.params, use_sim_time=True))
+    return [controller,
+            node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=True),
             node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args)]
 
 
@@ -36,8 +39,9 @@ def cmd_demo(args) -> int:
 
     from .monitor import TopicMonitor
 
+    what = "a joint-PD stand hold" if args.hold else "the whole-body controller standing"
     print("bruce demo: bringing up the MuJoCo robot (sim node, "
-          f"{'real-time' if args.realtime else 'lockstep'}), the state estimator and a joint-PD stand hold; "
+          f"{'real-time' if args.realtime else 'lockstep'}), the state estimator and {what}; "
           f"{args.duration:.0f} s, then a clean shutdown.", flush=True)
     launcher = Launcher(_graph_specs(args, lockstep=not args.realtime), log_dir=args.log_dir,
                         quiet=not args.verbose)
@@ -66,17 +70,20 @@ def cmd_demo(args) -> int:
         ok = gt is not None and gt.pose.pose.position.z > 0.3 and mon.counts["/joint_states"] > 0
         rs = mon.last.get("/robot_state")
         est_ok = rs is not None and rs.valid
+        cs = mon.last.get("/controller_status")
+        ctrl_ok = args.hold or (cs is not None and cs.mode == 1)
         print("bruce demo summary: "
               f"{mon.counts['/joint_states']} joint states, sim time {diag.get('sim_time', '?')} s, "
               f"real-time factor {diag.get('real_time_factor', '?')}, "
               f"lockstep timeouts {diag.get('lockstep_timeouts', '?')}, "
               f"watchdog trips {diag.get('watchdog_trips', '?')}, "
               f"base height {gt.pose.pose.position.z if gt else float('nan'):.3f} m, "
-              f"standing: {'yes' if ok else 'NO'}, estimate valid: {'yes' if est_ok else 'NO'}")
+              f"standing: {'yes' if ok else 'NO'}, estimate valid: {'yes' if est_ok else 'NO'}, "
+              f"controller: {'hold' if args.hold else (cs.reason if cs else 'NO STATUS')}")
         if rs is not None and gt is not None:
             print(f"  estimated base height {rs.base_pose.position.z:.3f} m vs true "
                   f"{gt.pose.pose.position.z:.3f} m; CoM height {rs.dcm.z:.3f} m, omega {rs.omega:.2f} 1/s")
-        code = code or (0 if ok and est_ok else 1)
+        code = code or (0 if ok and est_ok and ctrl_ok else 1)
     except KeyboardInterrupt:
         pass
     finally:
@@ -133,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--realtime", action="store_true",
                       help="pace the sim to the wall clock (default: lockstep, load-independent)")
     demo.add_argument("--viewer", action="store_true")
+    demo.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
     demo.add_argument("--verbose", action="store_true", help="show the nodes' logs")
     demo.add_argument("--log-dir", type=Path, default=Path("runs/demo"))
     demo.set_defaults(func=cmd_demo)
@@ -141,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("profile", choices=["sim"])
     launch.add_argument("--lockstep", action="store_true")
     launch.add_argument("--viewer", action="store_true")
+    launch.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
     launch.add_argument("--log-dir", type=Path, default=None)
     launch.set_defaults(func=cmd_launch)
 

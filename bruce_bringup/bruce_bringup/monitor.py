@@ -11,6 +11,7 @@ TOPICS = {
     "/foot_contacts": ("bruce_msgs.msg", "FootContacts"),
     "/joint_commands": ("bruce_msgs.msg", "JointCommand"),
     "/robot_state": ("bruce_msgs.msg", "RobotState"),
+    "/controller_status": ("bruce_msgs.msg", "ControllerStatus"),
     "/sim/ground_truth": ("nav_msgs.msg", "Odometry"),
     "/diagnostics": ("diagnostic_msgs.msg", "DiagnosticArray"),
 }
@@ -28,6 +29,7 @@ class TopicMonitor:
         self.last = {}
         self._t_window = time.monotonic()
         self.rates = {t: 0.0 for t in topics}
+        self.diagnostics = {}  # latest DiagnosticStatus per name
         for topic, (module, name) in topics.items():
             cls = getattr(importlib.import_module(module), name)
             node.create_subscription(cls, topic, self._make_cb(topic), _qos())
@@ -37,6 +39,9 @@ class TopicMonitor:
             self.counts[topic] += 1
             self.window[topic] += 1
             self.last[topic] = msg
+            if topic == "/diagnostics":
+                for st in msg.status:
+                    self.diagnostics[st.name] = st
         return cb
 
     def update_rates(self) -> None:
@@ -73,15 +78,16 @@ class TopicMonitor:
             p = msg.base_pose.position
             return (f"{'valid' if msg.valid else 'INVALID ' + msg.reason}, base = ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m, "
                     f"DCM = ({msg.dcm.x:.3f}, {msg.dcm.y:.3f}) m")
+        if topic == "/controller_status":
+            return f"mode {msg.mode} ({msg.reason}), tick {msg.tick_time_us:.0f} us, QP {msg.qp_solve_time_us:.0f} us"
         if topic == "/sim/ground_truth":
             p = msg.pose.pose.position
             return f"base = ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m"
         if topic == "/diagnostics":
-            return "; ".join(f"{s.name}: {s.message}" for s in msg.status)
+            return "; ".join(f"{s.name}: {s.message}" for s in self.diagnostics.values())
         return "ok"
 
-    def diagnostics_values(self) -> dict:
-        msg = self.last.get("/diagnostics")
-        if msg is None:
-            return {}
-        return {kv.key: kv.value for s in msg.status for kv in s.values}
+    def diagnostics_values(self, prefix: str = "bruce_sim") -> dict:
+        """Key/values of the latest diagnostics of the statuses whose name starts with prefix."""
+        return {kv.key: kv.value for name, st in self.diagnostics.items() if name.startswith(prefix)
+                for kv in st.values}

@@ -63,6 +63,10 @@ class EstimatorNode:
         self.odom.header.frame_id = "odom"
         self.odom.child_frame_id = "base_link"
         self._index = None
+        # Wall-clock watchdog for a dead input stream; on sim time a lockstep sim can stall
+        # for longer than the robot's input timeout without anything being wrong.
+        sim_time = self.node.get_parameter("use_sim_time").value
+        self.wall_timeout = self.p["sim_time_wall_timeout_s"] if sim_time else self.p["input_timeout_s"]
 
     def _on_imu(self, msg) -> None:
         self.imu = (np.array([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z]),
@@ -127,7 +131,7 @@ class EstimatorNode:
             self.pub_odom.publish(od)
 
     def _check_stale(self) -> None:
-        timeout = self.p["input_timeout_s"]
+        timeout = self.wall_timeout
         if self.last_input_wall is None or time.monotonic() - self.last_input_wall <= timeout:
             return
         st = self.core.state

@@ -38,7 +38,11 @@ WBC_PARAMS = (
           max=100.0),
     Param("joint_kd", "float", 0.2, "joint PD damping sent with the torques [N m s/rad]", min=0.0, max=10.0),
     # modes and safety
+    Param("auto_stand", "bool", True, "request STANDING as soon as the estimate is valid (else wait for a "
+          "SetMode request)"),
     Param("state_timeout_s", "float", 0.05, "RobotState older than this -> FAULT [s]", min=0.001, max=10.0),
+    Param("sim_time_wall_timeout_s", "float", 0.5, "with use_sim_time, the wall-clock RobotState watchdog uses "
+          "this instead of state_timeout_s (a lockstep sim may stall under load) [s]", min=0.001, max=60.0),
     Param("plan_timeout_s", "float", 0.05, "no FootstepPlan for this long while walking -> FAULT [s]", min=0.001,
           max=10.0),
     Param("fall_tilt", "float", 0.7854, "torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)", min=0.1,

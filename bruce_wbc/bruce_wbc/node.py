@@ -1,0 +1,179 @@
+"""bruce_wbc node: /robot_state (+ /footstep_plan) -> /joint_commands, /controller_status.
+
+One control tick per RobotState sample; the command is stamped with the
+state's stamp (what the sim's lockstep mode waits for). Modes follow
+bruce_wbc.modes: IDLE holds the stand posture with joint PD (the robot on its
+stand), STANDING balances with the whole-body QP, DAMPING/FALLEN/FAULT
+command damping. A wall-clock watchdog turns a silent estimator into FAULT.
+WALKING (swing legs from the footstep plan) is not wired into the node yet:
+a WALKING request is refused with that reason.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from bruce_description import model as desc
+from bruce_description import ros_runtime
+from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE
+from bruce_description.params import ParameterError, declare_and_load
+from bruce_description.rosenv import from_ros_time
+
+from . import modes
+from .config import NODE_NAME, WBC_PARAMS
+from .core import WbcReference, WholeBodyController
+
+IDLE_HOLD_KP, IDLE_HOLD_KD = 60.0, 1.0  # the BEAR position-mode start-up gains
+STATUS_RATE_HZ = 20.0
+
+
+class WbcNode:
+    def __init__(self):
+        from rclpy.clock import Clock, ClockType
+        from rclpy.node import Node
+
+        from bruce_msgs.msg import ControllerStatus, JointCommand, RobotState
+        from bruce_msgs.srv import SetMode
+
+        qos = ros_runtime.reliable_qos
+        self.node = Node(NODE_NAME)
+        self.log = self.node.get_logger()
+        self.p = declare_and_load(self.node, WBC_PARAMS)
+        self.core = WholeBodyController(self.p)
+        self.machine = modes.ModeMachine(self.p)
+        self.stand = desc.default_model().stand_joint_positions
+        n = self.node
+        self.pub_cmd = n.create_publisher(JointCommand, "joint_commands", qos())
+        self.pub_status = n.create_publisher(ControllerStatus, "controller_status", qos(10))
+        n.create_subscription(RobotState, "robot_state", self._on_state, qos())
+        n.create_service(SetMode, "controller/set_mode", self._on_set_mode)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        n.create_timer(1.0 / STATUS_RATE_HZ, self._publish_status, clock=steady)
+        n.create_timer(0.02, self._watchdog, clock=steady)
+        self.cmd = JointCommand(name=list(desc.JOINT_NAMES))
+        self.ControllerStatus = ControllerStatus
+        self.ref: WbcReference | None = None
+        self.last_tau = np.zeros(desc.N_JOINTS)
+        self.last_state_wall: float | None = None
+        self.tick_us: list[float] = []
+        self.qp_us = 0.0
+        self.qp_status = 0
+        self.qp_failures = 0
+        self.last_stamp = None
+        sim_time = self.node.get_parameter("use_sim_time").value
+        self.wall_timeout = self.p["sim_time_wall_timeout_s"] if sim_time else self.p["state_timeout_s"]
+
+    # ------------------------------------------------------------------
+    def _on_set_mode(self, req, resp):
+        if req.mode == modes.WALKING:
+            resp.success, resp.message = False, "WALKING is not wired into the WBC node yet"
+            return resp
+        resp.success, resp.message = self.machine.request(req.mode)
+        return resp
+
+    def _on_state(self, msg) -> None:
+        t0 = time.perf_counter()
+        self.last_state_wall = time.monotonic()
+        self.last_stamp = msg.header.stamp
+        o = msg.base_pose.orientation
+        rot = _quat_to_rot(o.w, o.x, o.y, o.z)
+        tilt = math.acos(max(-1.0, min(1.0, rot[2, 2])))
+        qp_ok = True
+        mode_before = self.machine.mode
+        if self.p["auto_stand"] and mode_before == modes.IDLE and msg.valid:
+            self.machine.request(modes.STANDING)
+        if msg.valid and mode_before in (modes.STANDING, modes.WALKING):
+            p = msg.base_pose.position
+            lv, av = msg.base_twist.linear, msg.base_twist.angular
+            self.core.set_state(np.array([p.x, p.y, p.z]), rot, np.array([lv.x, lv.y, lv.z]),
+                                np.array([av.x, av.y, av.z]), np.asarray(msg.q), np.asarray(msg.dq))
+            if self.ref is None:
+                self.ref = self._standing_reference(rot)
+            out = self.core.solve(self.ref)
+            self.qp_us, self.qp_status = out.solve_time_us, out.status
+            qp_ok = out.status == 1
+            if qp_ok:
+                self.last_tau = out.tau
+            else:
+                self.qp_failures += 1
+        com_speed = math.hypot(msg.com_velocity.x, msg.com_velocity.y)
+        mode = self.machine.step(modes.Inputs(
+            time=from_ros_time(msg.header.stamp), state_valid=msg.valid, state_age=0.0, tilt=tilt,
+            any_contact=msg.left_contact or msg.right_contact, com_speed=com_speed, plan_age=math.inf,
+            qp_ok=qp_ok))
+        if mode != mode_before:
+            self.log.info(f"mode {modes.NAMES[mode_before]} -> {modes.NAMES[mode]}: {self.machine.reason}")
+            if mode == modes.STANDING:
+                self.ref = None  # a new standing reference from the next state
+        self._command(mode, np.asarray(msg.q))
+        self.tick_us.append((time.perf_counter() - t0) * 1e6)
+        if len(self.tick_us) > 5000:
+            del self.tick_us[:2500]
+
+    def _standing_reference(self, rot) -> WbcReference:
+        core = self.core
+        feet = np.mean([core.data.oMf[f].translation for f in core.contact_ids], axis=0)
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        c, s = math.cos(yaw), math.sin(yaw)
+        level = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p["stand_com_height"]]), np.zeros(3), level,
+                            {"l": True, "r": True})
+
+    def _command(self, mode: int, q: np.ndarray) -> None:
+        c, n = self.cmd, desc.N_JOINTS
+        c.header.stamp = self.last_stamp
+        if mode == modes.IDLE:
+            c.mode = MODE_DIRECT_FORCE
+            c.position, c.velocity, c.effort = self.stand.tolist(), [0.0] * n, [0.0] * n
+            c.kp, c.kd = [IDLE_HOLD_KP] * n, [IDLE_HOLD_KD] * n
+        elif mode in (modes.STANDING, modes.WALKING):
+            c.mode = MODE_DIRECT_FORCE
+            c.position, c.velocity = q.tolist(), [0.0] * n
+            c.effort = np.clip(self.last_tau, -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT).tolist()
+            c.kp, c.kd = [self.p["joint_kp"]] * n, [self.p["joint_kd"]] * n
+        else:
+            c.mode = MODE_DAMPING
+            c.position = c.velocity = c.effort = [0.0] * n
+            c.kp, c.kd = [0.0] * n, [self.p["damping_kd"]] * n
+        self.pub_cmd.publish(c)
+
+    def _watchdog(self) -> None:
+        if self.last_state_wall is None:
+            return
+        if time.monotonic() - self.last_state_wall > self.wall_timeout and \
+                self.machine.mode in (modes.STANDING, modes.WALKING):
+            self.machine._go(modes.FAULT, "robot_state stale")
+            self.log.warning("robot_state stale: FAULT, damping")
+            self._command(modes.FAULT, np.zeros(desc.N_JOINTS))
+
+    def _publish_status(self) -> None:
+        s = self.ControllerStatus(node=NODE_NAME, mode=self.machine.mode, reason=self.machine.reason)
+        s.header.stamp = self.node.get_clock().now().to_msg()
+        s.tick_time_us = float(np.median(self.tick_us[-200:])) if self.tick_us else 0.0
+        s.qp_solve_time_us, s.qp_status, s.qp_failures = float(self.qp_us), int(self.qp_status), self.qp_failures
+        self.pub_status.publish(s)
+
+
+def _quat_to_rot(w, x, y, z) -> np.ndarray:
+    return desc.quat_to_matrix_wxyz(np.array([w, x, y, z]))
+
+
+def main(argv=None) -> int:
+    import rclpy
+
+    stop = ros_runtime.init(sys.argv if argv is None else argv)
+    try:
+        wn = WbcNode()
+    except ParameterError as exc:
+        print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return ros_runtime.run_node(wn.node, stop)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

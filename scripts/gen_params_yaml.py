@@ -1,0 +1,43 @@
+"""Write params/<node>.yaml from a node's schema defaults (keeps the files and the schemas in step).
+
+Usage: python scripts/gen_params_yaml.py estimator wbc ...   (the existing values are replaced by the defaults)
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+PARAMS = Path(__file__).resolve().parents[1] / "params"
+SCHEMAS = {"sim": ("bruce_sim.config", "SIM_PARAMS"), "estimator": ("bruce_estimator.config", "ESTIMATOR_PARAMS"),
+           "planner": ("bruce_planner.config", "PLANNER_PARAMS"), "wbc": ("bruce_wbc.config", "WBC_PARAMS")}
+
+
+def fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        r = repr(v)
+        return r.replace("e-", ".0e-") if "e" in r and "." not in r else r  # YAML 1.1 needs the dot
+    if isinstance(v, list):
+        return "[" + ", ".join(fmt(x) for x in v) + "]"
+    if isinstance(v, str):
+        return f'"{v}"'
+    return str(v)
+
+
+def main(names) -> None:
+    for name in names:
+        module, attr = SCHEMAS[name]
+        mod = importlib.import_module(module)
+        schema, node = getattr(mod, attr), mod.NODE_NAME
+        lines = [f"# {node}: generated from {module}.{attr} by scripts/gen_params_yaml.py; edit values here.",
+                 f"{node}:", "  ros__parameters:"]
+        lines += [f"    {p.name}: {fmt(p.default)}  # {p.description}" for p in schema]
+        (PARAMS / f"{name}.yaml").write_text("\n".join(lines) + "\n")
+        print(f"wrote params/{name}.yaml")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,46 @@
+"""bruce_wbc as a process on the sim graph: IDLE -> STANDING, stands, DAMPING on request, FAULT on a dead estimator."""
+
+import pytest
+
+from .conftest import PARAMS, spin_until
+
+pytestmark = pytest.mark.ros
+
+
+def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_process):
+    from nav_msgs.msg import Odometry
+
+    from bruce_description.ros_runtime import reliable_qos
+    from bruce_msgs.msg import ControllerStatus
+    from bruce_msgs.srv import SetMode
+
+    node = rclpy_node
+    status, truth = [], []
+    node.create_subscription(ControllerStatus, "controller_status", status.append, reliable_qos(10))
+    node.create_subscription(Odometry, "sim/ground_truth", truth.append, reliable_qos())
+    est = node_process("bruce_estimator.node", PARAMS / "estimator.yaml", "-p", "use_sim_time:=true")
+    node_process("bruce_wbc.node", PARAMS / "wbc.yaml", "-p", "use_sim_time:=true")
+    node_process("bruce_sim.node", PARAMS / "sim.yaml", "-p", "time_mode:=lockstep")
+
+    def sim_time():
+        return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
+
+    assert spin_until(node, lambda: status and status[-1].mode == 1, 90.0), [s.reason for s in status[-3:]]
+    t_stand = sim_time()
+    assert spin_until(node, lambda: sim_time() > t_stand + 2.0, 120.0)
+    standing = [m.pose.pose.position.z for m in truth if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t_stand]
+    assert min(standing) > 0.40
+    client = node.create_client(SetMode, "controller/set_mode")
+    assert spin_until(node, client.service_is_ready, 20.0)
+    fut = client.call_async(SetMode.Request(mode=2))  # WALKING: not wired yet, refused with a reason
+    assert spin_until(node, fut.done, 10.0) and not fut.result().success
+    fut = client.call_async(SetMode.Request(mode=3))
+    assert spin_until(node, fut.done, 10.0) and fut.result().success
+    assert spin_until(node, lambda: status[-1].mode == 3, 30.0)  # DAMPING
+    # re-arm, then kill the estimator: the WBC's watchdog turns it into FAULT
+    fut = client.call_async(SetMode.Request(mode=1))
+    assert spin_until(node, fut.done, 10.0)
+    assert spin_until(node, lambda: status[-1].mode == 1, 30.0)
+    est.stop()
+    assert spin_until(node, lambda: status[-1].mode == 5, 30.0), status[-1].reason
+    assert "stale" in status[-1].reason
