@@ -26,6 +26,12 @@ bruce_wbc:
     stand_com_height: 0.36  # CoM height above the feet while standing and walking [m]
     joint_kp: 0.0  # joint PD stiffness sent with the torques (eq. 15) [N m/rad]
     joint_kd: 0.2  # joint PD damping sent with the torques [N m s/rad]
+    swing_joint_kp: 20.0  # swing-leg joint stiffness around the IK reference (eq. 15) [N m/rad]
+    swing_joint_kd: 0.5  # swing-leg joint damping around the IK velocity reference [N m s/rad]
+    swing_apex_height: 0.035  # swing apex above the lift-off height [m]
+    swing_apex_time: 0.09  # time of the swing apex after lift-off [s]
+    swing_landing_offset: -0.002  # landing target relative to the stance foot height [m]
+    swing_late_descent_speed: 0.2  # descent speed when contact is late [m/s]
     auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)
     state_timeout_s: 0.05  # RobotState older than this -> FAULT [s]
     sim_time_wall_timeout_s: 0.5  # with use_sim_time, the wall-clock RobotState watchdog uses this instead of state_timeout_s (a lockstep sim may stall under load) [s]

@@ -37,6 +37,15 @@ WBC_PARAMS = (
     Param("joint_kp", "float", 0.0, "joint PD stiffness sent with the torques (eq. 15) [N m/rad]", min=0.0,
           max=100.0),
     Param("joint_kd", "float", 0.2, "joint PD damping sent with the torques [N m s/rad]", min=0.0, max=10.0),
+    Param("swing_joint_kp", "float", 20.0, "swing-leg joint stiffness around the IK reference (eq. 15) [N m/rad]",
+          min=0.0, max=200.0),
+    Param("swing_joint_kd", "float", 0.5, "swing-leg joint damping around the IK velocity reference [N m s/rad]",
+          min=0.0, max=20.0),
+    Param("swing_apex_height", "float", 0.035, "swing apex above the lift-off height [m]", min=0.0, max=0.2),
+    Param("swing_apex_time", "float", 0.09, "time of the swing apex after lift-off [s]", min=0.01, max=1.0),
+    Param("swing_landing_offset", "float", -0.002, "landing target relative to the stance foot height [m]",
+          min=-0.05, max=0.05),
+    Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late [m/s]", min=0.0, max=2.0),
     # modes and safety
     Param("auto_stand", "bool", True, "request STANDING as soon as the estimate is valid (else wait for a "
           "SetMode request)"),

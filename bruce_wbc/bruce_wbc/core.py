@@ -150,7 +150,8 @@ class WholeBodyController:
         m = self.mass
         # linear momentum: d/dt (m c') = A_g[0:3] qdd + dA_g v [0:3]
         kp, kd = _diag3(p["lin_kp"]), _diag3(p["lin_kd"])
-        a_lin = kp * (ref.com_pos - self.com) + kd * (ref.com_vel - self.vcom)
+        target = np.where(np.isnan(ref.com_pos), self.com, ref.com_pos)  # NaN: no position tracking on that axis
+        a_lin = kp * (target - self.com) + kd * (ref.com_vel - self.vcom)
         yield "linear_momentum", self.Ag[0:3], self.dAg_v[0:3], m * a_lin, _diag3(p["lin_w"])
         # angular momentum damped to zero (13)
         k = self.hg[3:6]

@@ -1,0 +1,44 @@
+"""Task references while walking, from the footstep plan (paper V-E, V-F). No rclpy.
+
+Per tick: the stance foot carries the contact task and the force bounds, the
+swing foot follows a regenerated swing trajectory to the planned foothold at
+the adapted step end, the CoM height is held above the stance foot, the
+horizontal CoM velocity is tracked loosely, the torso is kept level at the
+walking heading.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .core import WbcReference
+from .swing import SwingTrajectory
+
+SIDE = {0: "l", 1: "r"}  # FootstepPlan stance codes
+
+
+class WalkingReference:
+    def __init__(self, p: dict, sole_to_ankle: float):
+        self.p = p
+        self.swing = SwingTrajectory(p["swing_apex_height"], p["swing_apex_time"], p["swing_landing_offset"],
+                                     p["swing_late_descent_speed"])
+        self.sole_to_ankle = sole_to_ankle  # ankle x offset from the sole centre in the foot frame [m]
+        self.phase_start = None
+
+    def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray) -> WbcReference:
+        stance = SIDE[plan.stance]
+        swing = "r" if stance == "l" else "l"
+        if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
+            self.phase_start = plan.phase_start
+            self.swing.start(plan.phase_start, ankles[swing])
+        foothold = np.asarray(plan.footholds[0], dtype=float)
+        c, s = math.cos(heading), math.sin(heading)
+        target_xy = foothold[0:2] + self.sole_to_ankle * np.array([c, s])
+        self.swing.update_plan(t, target_xy, plan.phase_start + plan.duration, float(ankles[stance][2]))
+        p_ref, v_ref, a_ref = self.swing.evaluate(t)
+        level = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p["stand_com_height"]])
+        return WbcReference(com_ref, np.array([com_vel_cmd[0], com_vel_cmd[1], 0.0]), level,
+                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: heading})

@@ -1,0 +1,36 @@
+"""Closed-loop walking in-process (sim + estimator + planner + WBC with swing IK), no DDS."""
+
+import numpy as np
+import pytest
+
+from bruce_bringup.inproc import InprocRunner
+
+
+@pytest.fixture(scope="module")
+def forward_walk():
+    runner = InprocRunner()
+    runner.run_until(1.0)  # stand
+    runner.set_command(0.2, 0.0, 0.0)
+    runner.start_walking()
+    return runner, runner.run_until(7.0)
+
+
+def test_walks_forward_for_6_s_without_falling(forward_walk):
+    runner, log = forward_walk
+    assert not log.fell
+    assert max(log.tilt) < 20.0
+    assert runner.planner.step_count >= 20
+    assert all(s == 1 for s in log.qp_status)
+
+
+def test_moves_forward_and_adapts_step_timing_within_bounds(forward_walk):
+    runner, log = forward_walk
+    t, com = np.array(log.t), np.array(log.com)
+    i0 = np.searchsorted(t, 4.0)
+    v = (com[-1, :2] - com[i0, :2]) / (t[-1] - t[i0])
+    assert 0.1 < v[0] < 0.35  # commanded 0.2 m/s; uncalibrated (see the README)
+    assert abs(v[1]) < 0.1
+    p = runner.planner.p
+    durations = np.array([d for d in log.step_duration if np.isfinite(d)])
+    assert durations.min() >= p["t_min"] - 1e-9 and durations.max() <= p["t_max"] + 1e-9
+    assert durations.std() > 1e-3  # the timing is adapted, not fixed
