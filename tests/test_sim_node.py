@@ -153,14 +153,15 @@ def test_bad_parameter_is_a_startup_error_naming_the_key(ros_domain):
     assert "bruce_sim.terrain" in out.stderr and "lava" in out.stderr
 
 
-def test_main_job_brings_up_the_robot_standing(ros_domain, tmp_path):
-    """The README's first command runs `bruce demo`; it must stand and stop cleanly."""
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--duration", "6",
-                          "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert "standing: yes" in out.stdout and "estimate valid: yes" in out.stdout
-    assert "controller: standing" in out.stdout
-    assert "stopped {'wbc': 0, 'estimator': 0, 'sim': 0}" in out.stdout
+def test_main_job_stands_walks_and_stops_on_the_full_graph(ros_domain, tmp_path):
+    """The README's first command runs `bruce demo`: stand, walk 4 s at 0.2 m/s, stand, clean shutdown."""
+    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--log-dir", str(tmp_path)],
+                         capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert "upright: yes, estimate valid: yes, controller: standing" in out.stdout
+    walked = float(out.stdout.split("walked ")[1].split(" m")[0])
+    assert walked > 0.4  # commanded 0.8 m
+    assert "stopped {'wbc': 0, 'planner': 0, 'estimator': 0, 'sim': 0}" in out.stdout
 
 
 def _stand_for_10_s(rclpy_node, node_process, mode):

@@ -30,8 +30,8 @@ def test_idle_stand_walk_stand_damping(machine):
     machine.request(WALKING)
     assert machine.step(ok()) == WALKING
     machine.request(STANDING)
-    assert machine.step(ok(com_speed=0.3)) == WALKING  # not settled yet: keeps walking
-    assert machine.step(ok(com_speed=0.01)) == STANDING
+    assert machine.step(ok(com_speed=0.3)) == WALKING  # mid-step and moving: keeps walking
+    assert machine.step(ok(com_speed=0.3, touchdown=True)) == STANDING  # stops at the next touchdown
     machine.request(DAMPING)
     assert machine.step(ok()) == DAMPING
 

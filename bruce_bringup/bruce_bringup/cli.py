@@ -28,62 +28,103 @@ def _graph_specs(args, lockstep: bool) -> list:
     controller = (node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=True)
                   if getattr(args, "hold", False) else
                   node_spec("wbc", "bruce_wbc.node", args.params, use_sim_time=True))
-    return [controller,
-            node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=True),
-            node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args)]
+    specs = [controller,
+             node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=True),
+             node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args)]
+    if not getattr(args, "hold", False):
+        specs.insert(1, node_spec("planner", "bruce_planner.node", args.params, use_sim_time=True))
+    return specs
 
 
 def cmd_demo(args) -> int:
+    """Stand, walk forward at --vx, stop and stand again, on the full graph; then a summary."""
     import rclpy
+    from geometry_msgs.msg import Twist
     from rclpy.node import Node
+
+    from bruce_description.ros_runtime import reliable_qos
+    from bruce_msgs.srv import SetMode
 
     from .monitor import TopicMonitor
 
-    what = "a joint-PD stand hold" if args.hold else "the whole-body controller standing"
-    print("bruce demo: bringing up the MuJoCo robot (sim node, "
-          f"{'real-time' if args.realtime else 'lockstep'}), the state estimator and {what}; "
-          f"{args.duration:.0f} s, then a clean shutdown.", flush=True)
+    walk = not args.hold
+    plan = (f"stand {args.stand:.0f} s, walk at {args.vx:.2f} m/s for {args.walk:.0f} s, stand again"
+            if walk else f"stand under a joint-PD hold for {args.walk + 2 * args.stand:.0f} s")
+    print(f"bruce demo: the MuJoCo robot ({'real-time' if args.realtime else 'lockstep'}) with the estimator, "
+          f"{'planner and whole-body controller' if walk else 'and bruce-hold'}: {plan} (simulated time).",
+          flush=True)
     launcher = Launcher(_graph_specs(args, lockstep=not args.realtime), log_dir=args.log_dir,
                         quiet=not args.verbose)
     launcher.start()
     rclpy.init()
-    node = Node("bruce_demo_monitor")
+    node = Node("bruce_demo")
     mon = TopicMonitor(node)
-    code = 0
+    mon.add("/footstep_plan", ("bruce_msgs.msg", "FootstepPlan"))
+    cmd_pub = node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
+    set_mode = node.create_client(SetMode, "controller/set_mode")
+    code, phase, x_start, t_walk = 0, "standing", None, None
+    t_end = args.stand * 2 + args.walk
     try:
-        t0 = time.monotonic()
-        next_print = t0 + 1.0
-        while time.monotonic() - t0 < args.duration:
+        t_wall0 = time.monotonic()
+        next_print = t_wall0 + 1.0
+        while True:
             rclpy.spin_once(node, timeout_sec=0.02)
+            t = mon.sim_time()
+            gt = mon.last.get("/sim/ground_truth")
+            if walk and phase == "standing" and t >= args.stand and set_mode.service_is_ready():
+                set_mode.call_async(SetMode.Request(mode=2))
+                phase, t_walk = "walking", t
+                x_start = gt.pose.pose.position.x if gt else 0.0
+                print(f"--- t = {t:.2f} s (sim): WALKING at {args.vx:.2f} m/s", flush=True)
+            if phase == "walking":
+                msg = Twist()
+                msg.linear.x = args.vx
+                cmd_pub.publish(msg)
+                if t >= t_walk + args.walk:
+                    set_mode.call_async(SetMode.Request(mode=1))
+                    cmd_pub.publish(Twist())
+                    phase = "stopping"
+                    x_walked = (gt.pose.pose.position.x if gt else 0.0) - x_start
+                    print(f"--- t = {t:.2f} s (sim): STANDING requested after {x_walked:.3f} m", flush=True)
+            if t >= t_end:
+                break
             if time.monotonic() >= next_print:
                 next_print += 1.0
                 mon.update_rates()
-                print(f"--- t = {time.monotonic() - t0:4.1f} s (wall) ---")
+                print(f"--- t = {t:.2f} s sim, {time.monotonic() - t_wall0:.0f} s wall ---")
                 print("\n".join(mon.summary_lines()), flush=True)
-            dead = launcher.dead()
-            if dead:
-                print(f"bruce demo: node(s) {dead} exited; stopping everything", file=sys.stderr)
+            if launcher.dead():
+                print(f"bruce demo: node(s) {launcher.dead()} exited; stopping everything", file=sys.stderr)
+                code = 1
+                break
+            if time.monotonic() - t_wall0 > args.wall_timeout:
+                print(f"bruce demo: wall-clock timeout after {args.wall_timeout:.0f} s", file=sys.stderr)
+                code = 1
+                break
+            if gt is not None and gt.pose.pose.position.z < 0.2:
+                print("bruce demo: the robot fell", file=sys.stderr)
                 code = 1
                 break
         gt = mon.last.get("/sim/ground_truth")
         diag = mon.diagnostics_values()
-        ok = gt is not None and gt.pose.pose.position.z > 0.3 and mon.counts["/joint_states"] > 0
         rs = mon.last.get("/robot_state")
-        est_ok = rs is not None and rs.valid
         cs = mon.last.get("/controller_status")
-        ctrl_ok = args.hold or (cs is not None and cs.mode == 1)
-        print("bruce demo summary: "
-              f"{mon.counts['/joint_states']} joint states, sim time {diag.get('sim_time', '?')} s, "
-              f"real-time factor {diag.get('real_time_factor', '?')}, "
-              f"lockstep timeouts {diag.get('lockstep_timeouts', '?')}, "
-              f"watchdog trips {diag.get('watchdog_trips', '?')}, "
-              f"base height {gt.pose.pose.position.z if gt else float('nan'):.3f} m, "
-              f"standing: {'yes' if ok else 'NO'}, estimate valid: {'yes' if est_ok else 'NO'}, "
-              f"controller: {'hold' if args.hold else (cs.reason if cs else 'NO STATUS')}")
+        fp = mon.last.get("/footstep_plan")
+        up = gt is not None and gt.pose.pose.position.z > 0.3
+        est_ok = rs is not None and rs.valid
+        dist = (gt.pose.pose.position.x - x_start) if (gt and x_start is not None) else 0.0
+        walked = (not walk) or dist > 0.3 * args.vx * args.walk
+        ctrl = "hold" if args.hold else (cs.reason if cs else "NO STATUS")
+        print(f"bruce demo summary: sim time {mon.sim_time():.2f} s in {time.monotonic() - t_wall0:.0f} s wall "
+              f"(real-time factor {diag.get('real_time_factor', '?')}), lockstep timeouts "
+              f"{diag.get('lockstep_timeouts', '?')}, watchdog trips {diag.get('watchdog_trips', '?')}")
+        print(f"  upright: {'yes' if up else 'NO'}, estimate valid: {'yes' if est_ok else 'NO'}, controller: {ctrl}, "
+              f"walked {dist:.3f} m in {fp.step_count if fp else 0} steps (commanded "
+              f"{args.vx * args.walk if walk else 0:.2f} m)")
         if rs is not None and gt is not None:
-            print(f"  estimated base height {rs.base_pose.position.z:.3f} m vs true "
-                  f"{gt.pose.pose.position.z:.3f} m; CoM height {rs.dcm.z:.3f} m, omega {rs.omega:.2f} 1/s")
-        code = code or (0 if ok and est_ok and ctrl_ok else 1)
+            print(f"  estimated base (x, z) = ({rs.base_pose.position.x:.3f}, {rs.base_pose.position.z:.3f}) m vs "
+                  f"true ({gt.pose.pose.position.x:.3f}, {gt.pose.pose.position.z:.3f}) m")
+        code = code or (0 if up and est_ok and walked else 1)
     except KeyboardInterrupt:
         pass
     finally:
@@ -136,7 +177,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="the main job on the MuJoCo robot")
-    demo.add_argument("--duration", type=float, default=10.0, help="wall seconds")
+    demo.add_argument("--stand", type=float, default=1.0, help="simulated seconds standing before and after")
+    demo.add_argument("--walk", type=float, default=4.0, help="simulated seconds of walking")
+    demo.add_argument("--vx", type=float, default=0.2, help="forward speed command [m/s]")
+    demo.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall seconds")
     demo.add_argument("--realtime", action="store_true",
                       help="pace the sim to the wall clock (default: lockstep, load-independent)")
     demo.add_argument("--viewer", action="store_true")

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
@@ -65,13 +64,8 @@ class InprocRunner:
         self.planner = FootstepPlanner(load_node_params(PLAN, PLANNER_PARAMS, path("planner"), planner_overrides))
         robot = self.sim.robot
         self.sole = {0: robot.frame_id(desc.SOLE_FRAMES["l"]), 1: robot.frame_id(desc.SOLE_FRAMES["r"])}
-        m, dd = self.wbc.model, self.wbc.model.createData()
-        q = pin.neutral(m)
-        q[7:] = robot.stand_joint_positions
-        pin.framesForwardKinematics(m, dd, q)
-        sole_to_ankle = dd.oMf[self.wbc.ankle_ids["l"]].translation[0] - dd.oMf[self.sole[0]].translation[0]
-        self.walking_ref = WalkingReference(self.wp, sole_to_ankle)
-        self.ik = LegIK(m, self.wbc.ankle_ids, self.wbc.robot_foot_offset)
+        self.walking_ref = WalkingReference(self.wp, self.wbc.sole_to_ankle)
+        self.ik = LegIK(self.wbc.model, self.wbc.ankle_ids, self.wbc.robot_foot_offset)
         self.idle = ActuatorCommand(MODE_DIRECT_FORCE, robot.stand_joint_positions, np.zeros(10), np.zeros(10),
                                     np.full(10, IDLE_KP), np.full(10, IDLE_KD))
         self.stand_ref = None

@@ -34,6 +34,20 @@ class TopicMonitor:
             cls = getattr(importlib.import_module(module), name)
             node.create_subscription(cls, topic, self._make_cb(topic), _qos())
 
+    def add(self, topic: str, type_spec) -> None:
+        import importlib
+
+        from bruce_description.ros_runtime import reliable_qos
+
+        module, name = type_spec
+        self.counts[topic], self.window[topic], self.rates[topic] = 0, 0, 0.0
+        cls = getattr(importlib.import_module(module), name)
+        self.node.create_subscription(cls, topic, self._make_cb(topic), reliable_qos())
+
+    def sim_time(self) -> float:
+        c = self.last.get("/clock")
+        return 0.0 if c is None else c.clock.sec + c.clock.nanosec * 1e-9
+
     def _make_cb(self, topic):
         def cb(msg):
             self.counts[topic] += 1
@@ -80,6 +94,10 @@ class TopicMonitor:
                     f"DCM = ({msg.dcm.x:.3f}, {msg.dcm.y:.3f}) m")
         if topic == "/controller_status":
             return f"mode {msg.mode} ({msg.reason}), tick {msg.tick_time_us:.0f} us, QP {msg.qp_solve_time_us:.0f} us"
+        if topic == "/footstep_plan":
+            f = msg.footholds[0] if msg.footholds else None
+            return (f"stance {'L' if msg.stance_side == 0 else 'R'}, T* {msg.step_duration:.3f} s, "
+                    f"step {msg.step_count}" + (f", next foothold ({f.x:.3f}, {f.y:.3f})" if f else ""))
         if topic == "/sim/ground_truth":
             p = msg.pose.pose.position
             return f"base = ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m"

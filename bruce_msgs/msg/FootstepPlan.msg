@@ -14,3 +14,5 @@ geometry_msgs/Point[] footholds          # p_1..p_N [m]
 geometry_msgs/Vector3[] dcm_offsets      # b_1..b_N = xi_k - p_k [m]
 float64 omega                            # [1/s]
 uint32 step_count                        # completed steps since walking started
+bool touchdown                           # this plan was published at a touchdown (stance switch)
+geometry_msgs/Twist command              # the smoothed velocity command the gait follows (heading frame)

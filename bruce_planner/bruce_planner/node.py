@@ -134,6 +134,9 @@ class PlannerNode:
         m.dcm_offsets = [Vector3(x=float(b[0]), y=float(b[1]), z=0.0) for b in plan.offsets]
         m.omega = float(plan.omega)
         m.step_count = int(plan.step_count)
+        m.touchdown = bool(plan.touchdown)
+        vx, vy, wz = (float(v) for v in self.core.cmd.active)
+        m.command.linear.x, m.command.linear.y, m.command.angular.z = vx, vy, wz
         self.pub_plan.publish(m)
 
     def _publish_status(self) -> None:

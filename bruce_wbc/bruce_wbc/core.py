@@ -192,6 +192,12 @@ class WholeBodyController:
             yield f"swing_orientation_{side}", J_h, drift_h, a_h, _diag3(p["swing_ori_w"])
 
     @property
+    def sole_to_ankle(self) -> float:
+        """x offset of the ankle from the sole centre along the foot [m] (the plan's footholds are sole centres)."""
+        self.robot_foot_offset  # noqa: B018 - computes the stand-pose frames
+        return self._sole_to_ankle
+
+    @property
     def robot_foot_offset(self) -> np.ndarray:
         """Rotation of the ankle frame when the foot is level and faces +x (the stand pose)."""
         if not hasattr(self, "_foot_offset"):
@@ -200,6 +206,8 @@ class WholeBodyController:
             q[7:] = self.robot.stand_joint_positions
             pin.framesForwardKinematics(m, d, q)
             self._foot_offset = d.oMf[self.ankle_ids["l"]].rotation.copy()
+            sole = d.oMf[self.robot.frame_id(desc.SOLE_FRAMES["l"])].translation
+            self._sole_to_ankle = float(d.oMf[self.ankle_ids["l"]].translation[0] - sole[0])
         return self._foot_offset
 
     def solve(self, ref: WbcReference) -> WbcOutput:

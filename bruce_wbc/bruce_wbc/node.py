@@ -5,8 +5,9 @@ state's stamp (what the sim's lockstep mode waits for). Modes follow
 bruce_wbc.modes: IDLE holds the stand posture with joint PD (the robot on its
 stand), STANDING balances with the whole-body QP, DAMPING/FALLEN/FAULT
 command damping. A wall-clock watchdog turns a silent estimator into FAULT.
-WALKING (swing legs from the footstep plan) is not wired into the node yet:
-a WALKING request is refused with that reason.
+WALKING follows /footstep_plan: stance and swing from the plan, the swing
+ankle on a regenerated trajectory to the planned foothold, and the swing leg's
+joint PD around its IK solution (eq. 15).
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from bruce_description.rosenv import from_ros_time
 from . import modes
 from .config import NODE_NAME, WBC_PARAMS
 from .core import WbcReference, WholeBodyController
+from .ik import LegIK
+from .walking import WalkingReference
 
 IDLE_HOLD_KP, IDLE_HOLD_KD = 60.0, 1.0  # the BEAR position-mode start-up gains
 STATUS_RATE_HZ = 20.0
@@ -36,7 +39,7 @@ class WbcNode:
         from rclpy.clock import Clock, ClockType
         from rclpy.node import Node
 
-        from bruce_msgs.msg import ControllerStatus, JointCommand, RobotState
+        from bruce_msgs.msg import ControllerStatus, FootstepPlan, JointCommand, RobotState
         from bruce_msgs.srv import SetMode
 
         qos = ros_runtime.reliable_qos
@@ -50,6 +53,7 @@ class WbcNode:
         self.pub_cmd = n.create_publisher(JointCommand, "joint_commands", qos())
         self.pub_status = n.create_publisher(ControllerStatus, "controller_status", qos(10))
         n.create_subscription(RobotState, "robot_state", self._on_state, qos())
+        n.create_subscription(FootstepPlan, "footstep_plan", self._on_plan, qos())
         n.create_service(SetMode, "controller/set_mode", self._on_set_mode)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         n.create_timer(1.0 / STATUS_RATE_HZ, self._publish_status, clock=steady)
@@ -64,16 +68,27 @@ class WbcNode:
         self.qp_status = 0
         self.qp_failures = 0
         self.last_stamp = None
+        self.plan = None
+        self.plan_time = -math.inf  # sim time of the latest plan
+        self.walk_start = -math.inf
+        self.touchdown_seen = False
+        self.swing_cmd = None  # (side, q_leg, dq_leg) of the swing leg's IK compensation
+        self.walking_ref = WalkingReference(self.p, self.core.sole_to_ankle)
+        self.ik = LegIK(self.core.model, self.core.ankle_ids, self.core.robot_foot_offset)
         sim_time = self.node.get_parameter("use_sim_time").value
         self.wall_timeout = self.p["sim_time_wall_timeout_s"] if sim_time else self.p["state_timeout_s"]
 
     # ------------------------------------------------------------------
     def _on_set_mode(self, req, resp):
-        if req.mode == modes.WALKING:
-            resp.success, resp.message = False, "WALKING is not wired into the WBC node yet"
-            return resp
         resp.success, resp.message = self.machine.request(req.mode)
         return resp
+
+    def _on_plan(self, msg) -> None:
+        if not msg.valid:
+            return
+        self.plan = _Plan(msg)
+        self.plan_time = from_ros_time(msg.header.stamp)
+        self.touchdown_seen = self.touchdown_seen or msg.touchdown
 
     def _on_state(self, msg) -> None:
         t0 = time.perf_counter()
@@ -93,7 +108,12 @@ class WbcNode:
                                 np.array([av.x, av.y, av.z]), np.asarray(msg.q), np.asarray(msg.dq))
             if self.ref is None:
                 self.ref = self._standing_reference(rot)
-            out = self.core.solve(self.ref)
+            ref = self.ref
+            self.swing_cmd = None
+            t_now = from_ros_time(msg.header.stamp)
+            if mode_before == modes.WALKING and self.plan is not None and self.plan_time >= self.walk_start:
+                ref = self._walking_reference(t_now, rot)
+            out = self.core.solve(ref)
             self.qp_us, self.qp_status = out.solve_time_us, out.status
             qp_ok = out.status == 1
             if qp_ok:
@@ -101,14 +121,20 @@ class WbcNode:
             else:
                 self.qp_failures += 1
         com_speed = math.hypot(msg.com_velocity.x, msg.com_velocity.y)
+        t_now = from_ros_time(msg.header.stamp)
+        plan_age = t_now - max(self.plan_time, self.walk_start)  # grace for the first plan after WALKING
         mode = self.machine.step(modes.Inputs(
-            time=from_ros_time(msg.header.stamp), state_valid=msg.valid, state_age=0.0, tilt=tilt,
-            any_contact=msg.left_contact or msg.right_contact, com_speed=com_speed, plan_age=math.inf,
-            qp_ok=qp_ok))
+            time=t_now, state_valid=msg.valid, state_age=0.0, tilt=tilt,
+            any_contact=msg.left_contact or msg.right_contact, com_speed=com_speed, plan_age=plan_age,
+            qp_ok=qp_ok, touchdown=self.touchdown_seen))
+        self.touchdown_seen = False
         if mode != mode_before:
             self.log.info(f"mode {modes.NAMES[mode_before]} -> {modes.NAMES[mode]}: {self.machine.reason}")
             if mode == modes.STANDING:
                 self.ref = None  # a new standing reference from the next state
+            if mode == modes.WALKING:
+                self.walk_start = t_now
+                self.plan = None
         self._command(mode, np.asarray(msg.q))
         self.tick_us.append((time.perf_counter() - t0) * 1e6)
         if len(self.tick_us) > 5000:
@@ -123,6 +149,19 @@ class WbcNode:
         return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p["stand_com_height"]]), np.zeros(3), level,
                             {"l": True, "r": True})
 
+    def _walking_reference(self, t: float, rot) -> WbcReference:
+        core = self.core
+        heading = math.atan2(rot[1, 0], rot[0, 0])
+        ankles = {side: core.data.oMf[core.ankle_ids[side]].translation.copy() for side in "lr"}
+        cmd = self.plan.command
+        c, s = math.cos(heading), math.sin(heading)
+        v_cmd = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]])
+        ref = self.walking_ref.reference(t, self.plan, ankles, heading, v_cmd)
+        for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
+            q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
+            self.swing_cmd = (side, q_leg, dq_leg)
+        return ref
+
     def _command(self, mode: int, q: np.ndarray) -> None:
         c, n = self.cmd, desc.N_JOINTS
         c.header.stamp = self.last_stamp
@@ -134,7 +173,15 @@ class WbcNode:
             c.mode = MODE_DIRECT_FORCE
             c.position, c.velocity = q.tolist(), [0.0] * n
             c.effort = np.clip(self.last_tau, -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT).tolist()
-            c.kp, c.kd = [self.p["joint_kp"]] * n, [self.p["joint_kd"]] * n
+            kp, kd = np.full(n, self.p["joint_kp"]), np.full(n, self.p["joint_kd"])
+            if mode == modes.WALKING and self.swing_cmd is not None:
+                side, q_leg, dq_leg = self.swing_cmd
+                leg = slice(0, 5) if side == "r" else slice(5, 10)
+                q_ref, dq_ref = q.copy(), np.zeros(n)
+                q_ref[leg], dq_ref[leg] = q_leg, dq_leg
+                kp[leg], kd[leg] = self.p["swing_joint_kp"], self.p["swing_joint_kd"]
+                c.position, c.velocity = q_ref.tolist(), dq_ref.tolist()
+            c.kp, c.kd = kp.tolist(), kd.tolist()
         else:
             c.mode = MODE_DAMPING
             c.position = c.velocity = c.effort = [0.0] * n
@@ -156,6 +203,18 @@ class WbcNode:
         s.tick_time_us = float(np.median(self.tick_us[-200:])) if self.tick_us else 0.0
         s.qp_solve_time_us, s.qp_status, s.qp_failures = float(self.qp_us), int(self.qp_status), self.qp_failures
         self.pub_status.publish(s)
+
+
+class _Plan:
+    """The fields of a FootstepPlan the walking reference uses."""
+
+    def __init__(self, msg):
+        self.stance = int(msg.stance_side)
+        self.phase_start = from_ros_time(msg.phase_start)
+        self.duration = float(msg.step_duration)
+        self.footholds = [(f.x, f.y, f.z) for f in msg.footholds]
+        self.stance_foot = (msg.stance_foot.x, msg.stance_foot.y, msg.stance_foot.z)
+        self.command = (msg.command.linear.x, msg.command.linear.y, msg.command.angular.z)
 
 
 def _quat_to_rot(w, x, y, z) -> np.ndarray:
