@@ -32,7 +32,7 @@ def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_proces
     assert min(standing) > 0.40
     client = node.create_client(SetMode, "controller/set_mode")
     assert spin_until(node, client.service_is_ready, 20.0)
-    fut = client.call_async(SetMode.Request(mode=2))  # WALKING: not wired yet, refused with a reason
+    fut = client.call_async(SetMode.Request(mode=4))  # FALLEN cannot be requested
     assert spin_until(node, fut.done, 10.0) and not fut.result().success
     fut = client.call_async(SetMode.Request(mode=3))
     assert spin_until(node, fut.done, 10.0) and fut.result().success
