@@ -79,3 +79,20 @@ def reliable_qos(depth: int = 100):
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def node_main(factory, node_name: str, argv=None) -> int:
+    """The whole main() of a single-node process: init, build (a ParameterError is a
+    start-up error naming the key, exit 2), spin until SIGINT/SIGTERM, shut down."""
+    import rclpy
+
+    from .params import ParameterError
+
+    stop = init(argv)
+    try:
+        wrapper = factory()
+    except ParameterError as exc:
+        print(f"{node_name}: parameter error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return run_node(wrapper.node, stop)

@@ -9,14 +9,13 @@ clock stops with it, so sim time cannot be used for that).
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
 
 from bruce_description import model as desc
 from bruce_description import ros_runtime
-from bruce_description.params import ParameterError, declare_and_load
+from bruce_description.params import declare_and_load
 from bruce_description.rosenv import from_ros_time
 
 from .config import ESTIMATOR_PARAMS, NODE_NAME
@@ -159,16 +158,7 @@ class EstimatorNode:
 
 
 def main(argv=None) -> int:
-    import rclpy
-
-    stop = ros_runtime.init(sys.argv if argv is None else argv)
-    try:
-        en = EstimatorNode()
-    except ParameterError as exc:
-        print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return ros_runtime.run_node(en.node, stop)
+    return ros_runtime.node_main(EstimatorNode, NODE_NAME, argv)
 
 
 if __name__ == "__main__":

@@ -10,14 +10,13 @@ the planner's own ControllerStatus says why.
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import pinocchio as pin
 
 from bruce_description import model as desc
 from bruce_description import ros_runtime
-from bruce_description.params import ParameterError, declare_and_load
+from bruce_description.params import declare_and_load
 from bruce_description.rosenv import from_ros_time, to_ros_time
 
 from .config import NODE_NAME, PLANNER_PARAMS
@@ -151,16 +150,7 @@ class PlannerNode:
 
 
 def main(argv=None) -> int:
-    import rclpy
-
-    stop = ros_runtime.init(sys.argv if argv is None else argv)
-    try:
-        pn = PlannerNode()
-    except ParameterError as exc:
-        print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return ros_runtime.run_node(pn.node, stop)
+    return ros_runtime.node_main(PlannerNode, NODE_NAME, argv)
 
 
 if __name__ == "__main__":

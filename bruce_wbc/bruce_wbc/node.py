@@ -13,7 +13,6 @@ joint PD around its IK solution (eq. 15).
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
@@ -21,7 +20,7 @@ import numpy as np
 from bruce_description import model as desc
 from bruce_description import ros_runtime
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE
-from bruce_description.params import ParameterError, declare_and_load
+from bruce_description.params import declare_and_load
 from bruce_description.rosenv import from_ros_time
 
 from . import modes
@@ -222,16 +221,7 @@ def _quat_to_rot(w, x, y, z) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    import rclpy
-
-    stop = ros_runtime.init(sys.argv if argv is None else argv)
-    try:
-        wn = WbcNode()
-    except ParameterError as exc:
-        print(f"{NODE_NAME}: parameter error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return ros_runtime.run_node(wn.node, stop)
+    return ros_runtime.node_main(WbcNode, NODE_NAME, argv)
 
 
 if __name__ == "__main__":
