@@ -5,6 +5,7 @@
   bruce bench sim         sim benchmarks -> DIR/sim.json
   bruce bench estimator   estimator benchmarks -> DIR/estimator.json
   bruce bench planner     planner benchmarks and the LIPM push table -> DIR/planner.json
+  bruce bench wbc         WBC tick per backend while walking -> DIR/wbc.json
 """
 
 from __future__ import annotations
@@ -161,6 +162,11 @@ def cmd_bench(args) -> int:
 
         bench_planner.run(Path(args.out), seconds=min(args.seconds, 10.0), params_dir=args.params)
         return 0
+    if args.what == "wbc":
+        from . import bench_wbc
+
+        bench_wbc.run(Path(args.out), seconds=min(args.seconds, 6.0), params_dir=args.params)
+        return 0
     if args.what == "estimator":
         from . import bench_estimator
 
@@ -198,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.set_defaults(func=cmd_launch)
 
     bench = sub.add_parser("bench", help="benchmarks with JSON output")
-    bench.add_argument("what", choices=["sim", "estimator", "planner"])
+    bench.add_argument("what", choices=["sim", "estimator", "planner", "wbc"])
     bench.add_argument("--out", type=Path, required=True)
     bench.add_argument("--seconds", type=float, default=20.0)
     bench.set_defaults(func=cmd_bench)

@@ -9,6 +9,7 @@ load; used by the scenario tests and for fast sweeps.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,6 +34,8 @@ class RunLog:
     tilt: list = field(default_factory=list)
     base: list = field(default_factory=list)
     qp_status: list = field(default_factory=list)
+    wbc_us: list = field(default_factory=list)  # set_state + QP + torques + swing IK
+    swing_err: list = field(default_factory=list)  # |ankle reference - ankle| of the swing foot [m]
     fell: bool = False
 
 
@@ -93,6 +96,7 @@ class InprocRunner:
             sim.set_command(self.idle)
             sim.step()
             return
+        t_wbc = time.perf_counter()
         wbc.set_state(e.base_pos, e.base_rot, e.base_linvel, e.base_angvel, e.q, e.dq)
         t = sim.time
         if self.stand_ref is None:
@@ -125,6 +129,8 @@ class InprocRunner:
             leg = slice(0, 5) if side == "r" else slice(5, 10)
             q_ref[leg], dq_ref[leg] = q_leg, dq_leg
             kp[leg], kd[leg] = self.wp["swing_joint_kp"], self.wp["swing_joint_kd"]
+            self.log.swing_err.append(float(np.linalg.norm(p_ref - wbc.data.oMf[wbc.ankle_ids[side]].translation)))
+        self.log.wbc_us.append((time.perf_counter() - t_wbc) * 1e6)
         sim.set_command(ActuatorCommand(MODE_DIRECT_FORCE, q_ref, dq_ref, out.tau, kp, kd, stamp=t))
         sim.step()
         self.ticks += 1
