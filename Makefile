@@ -21,4 +21,4 @@ test-slow: setup
 	@$(ENV) python -m pytest -m "slow or not slow"
 
 bench: setup
-	@$(ENV) bruce bench sim --out bench_out/sim && bruce bench estimator --out bench_out/estimator && bruce bench planner --out bench_out/planner
+	@$(ENV) bruce bench sim --out bench_out/sim && bruce bench estimator --out bench_out/estimator && bruce bench planner --out bench_out/planner && bruce bench wbc --out bench_out/wbc

@@ -129,12 +129,10 @@ class WholeBodyController:
 
     def frame_drift(self, fid: int) -> np.ndarray:
         """dJ v of the frame (classical acceleration at zero qdd), linear and angular."""
-        a = pin.getFrameClassicalAcceleration(self.model, self.data, fid, LWA)
-        return np.r_[a.linear, a.angular]
+        return pin.getFrameClassicalAcceleration(self.model, self.data, fid, LWA).vector
 
     def frame_velocity(self, fid: int) -> np.ndarray:
-        vel = pin.getFrameVelocity(self.model, self.data, fid, LWA)
-        return np.r_[vel.linear, vel.angular]
+        return pin.getFrameVelocity(self.model, self.data, fid, LWA).vector
 
     # -------------------------------------------------------------------
     def _add_task(self, J: np.ndarray, drift: np.ndarray, a_des: np.ndarray, w: np.ndarray) -> None:
