@@ -42,4 +42,3 @@ bruce_wbc:
     qp_fail_ticks: 5  # QP failures in a row (previous torques held) before FAULT
     settle_speed: 0.05  # walking -> standing once the CoM is slower than this [m/s]
     damping_kd: 1.0  # joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]
-    control_rate_hz: 1000.0  # rate of the control loop when not driven by RobotState [Hz]

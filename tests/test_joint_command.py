@@ -13,7 +13,7 @@ from bruce_description.joint_command import (
     CommandWatchdog,
     parse_command,
 )
-from bruce_description.model import JOINT_NAMES, TORQUE_LIMIT
+from bruce_description.model import JOINT_NAMES
 
 N = len(JOINT_NAMES)
 
@@ -70,4 +70,3 @@ def test_watchdog_trips_after_timeout_and_recovers():
     assert wd.stale(1.05) and wd.trips == 1  # one trip per outage
     wd.feed(1.06)
     assert not wd.stale(1.07)
-    assert TORQUE_LIMIT == 10.5

@@ -71,10 +71,7 @@ def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dic
         c1, t1 = mon.counts["/robot_state"], time.monotonic()
         s1 = mon.last["/robot_state"].header.stamp
         sim_dt = (s1.sec - s0.sec) + (s1.nanosec - s0.nanosec) * 1e-9
-        est_diag = {}
-        for msg in [mon.last.get("/diagnostics")]:
-            if msg is not None and msg.status and msg.status[0].name.startswith("bruce_estimator"):
-                est_diag = {kv.key: kv.value for kv in msg.status[0].values}
+        est_diag = mon.diagnostics_values("bruce_estimator")
         return {"wall_seconds": t1 - t0, "estimates_received": c1 - c0,
                 "received_rate_hz": (c1 - c0) / (t1 - t0), "estimates_per_sim_second": (c1 - c0) / max(sim_dt, 1e-9),
                 "input_rate_hz": 1000.0, "estimator_diagnostics": est_diag}

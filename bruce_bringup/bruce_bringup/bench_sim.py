@@ -76,23 +76,19 @@ def bench_lockstep(wall_seconds: float, params_dir=None, domain_id: int = 77, wa
                               "/diagnostics": ("diagnostic_msgs.msg", "DiagnosticArray")})
     result = {"wall_seconds": wall_seconds}
     try:
-        def sim_time():
-            c = mon.last.get("/clock")
-            return None if c is None else c.clock.sec + c.clock.nanosec * 1e-9
-
         t_end = time.monotonic() + warmup + 30.0
-        while sim_time() is None and time.monotonic() < t_end:
+        while "/clock" not in mon.last and time.monotonic() < t_end:
             rclpy.spin_once(node, timeout_sec=0.05)
         t_end = time.monotonic() + warmup
         while time.monotonic() < t_end:
             rclpy.spin_once(node, timeout_sec=0.05)
         diag0 = mon.diagnostics_values()
-        s0, w0 = sim_time(), time.monotonic()
+        s0, w0 = mon.sim_time(), time.monotonic()
         while time.monotonic() - w0 < wall_seconds:
             rclpy.spin_once(node, timeout_sec=0.05)
-        s1, w1 = sim_time(), time.monotonic()
+        s1, w1 = mon.sim_time(), time.monotonic()
         diag1 = mon.diagnostics_values()
-        if s0 is None or s1 is None:
+        if "/clock" not in mon.last:
             raise RuntimeError("the sim node published no /clock")
         to0 = int(diag0.get("lockstep_timeouts", 0))
         to1 = int(diag1.get("lockstep_timeouts", 0))

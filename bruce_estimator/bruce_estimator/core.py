@@ -69,10 +69,6 @@ class StateEstimate:
         return np.array([w, x, y, z])
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def cross(a, b) -> np.ndarray:
     """3-vector cross product without np.cross's overhead."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -135,11 +131,15 @@ class ComplementaryEstimator:
     def check_stale(self, now: float) -> bool:
         """Flag the estimate invalid when no input arrived for input_timeout_s."""
         if self.last_input_time is None or now - self.last_input_time > self.p["input_timeout_s"]:
-            self.state.valid = False
-            self.state.reason = ("no input yet" if self.last_input_time is None else
-                                 f"inputs stale for {now - self.last_input_time:.3f} s")
+            self.invalidate("no input yet" if self.last_input_time is None else
+                            f"inputs stale for {now - self.last_input_time:.3f} s")
             return True
         return False
+
+    def invalidate(self, reason: str) -> None:
+        """Flag the estimate invalid (also used by the node's wall-clock watchdog)."""
+        self.state.valid = False
+        self.state.reason = reason
 
     def _sample_ok(self, s: EstimatorSample) -> bool:
         for a in (s.q, s.dq, s.gyro, s.accel):  # a NaN or inf anywhere makes a @ a non-finite

@@ -135,8 +135,7 @@ class EstimatorNode:
             return
         st = self.core.state
         if st.valid or not st.reason.startswith("inputs stale"):
-            st.valid = False
-            st.reason = f"inputs stale for more than {timeout:.3f} s"
+            self.core.invalidate(f"inputs stale for more than {timeout:.3f} s")
             self.log.warning(st.reason)
         self._publish(st, self.msg.header.stamp)
 

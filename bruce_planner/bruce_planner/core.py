@@ -105,7 +105,6 @@ class DcmStepQP:
         self.f = np.zeros(self.n)
         pattern = self._a_pattern()
         self.backend = make_backend(p["solver"], self.n, pattern, self.H != 0, self._solver_settings())
-        self.reference = None  # a second backend for cross-checks (tests)
 
     def _solver_settings(self) -> dict:
         if self.p["solver"] == "osqp":
@@ -159,7 +158,7 @@ class DcmStepQP:
         so an update is a handful of vectorised writes (no per-entry Python loop)."""
         N, n, A = self.N, self.n, self.A
         ks = np.arange(1, N + 1)
-        ip, ib = 4 * (ks - 1), 4 * (ks - 1) + 2
+        ip = 4 * (ks - 1)
         for k in range(1, N + 1):
             r = 2 * (k - 1)
             for d in range(2):
@@ -177,14 +176,7 @@ class DcmStepQP:
         self._i_rt_prev = np.array([[(rr[j] + a) * n + ip[j - 1] + b for a in range(2) for b in range(2)]
                                     for j in range(1, N)], dtype=int).reshape(-1, 4)
         self._reach = slice(2 * N, 4 * N)
-        self._ip, self._ib = ip, ib
-        # step sides: k odd steps with the swing foot of the current stance
-        self._odd = (ks % 2 == 1)
-        self._s_stance_right = np.where(self._odd, 1.0, -1.0)  # +1 = left foot steps, stance RIGHT
-        self._box = {}
-        for left in (True, False):
-            lmin, lmax = self.step_box(left)
-            self._box[left] = (lmin, lmax)
+        self._box = {left: self.step_box(left) for left in (True, False)}
 
     def update_and_solve(self, q: StepQPInput) -> StepQPOutput:
         """Write this tick's values into the fixed pattern and solve. The few changing

@@ -41,14 +41,11 @@ class LipmWalker:
         l_nom, b_nom = nominal_pattern(cmd[0], cmd[1], self.omega, self.p["t_nom"], self.p["step_width"], True)
         xi_end = p0 + l_nom + b_nom  # DCM at the end of this step
         xi0 = p0 + (xi_end - p0) * math.exp(-self.omega * self.p["t_nom"])
-        # CoM on the orbit: start the CoM at the DCM's periodic companion (c follows xi)
-        self.c = xi0 - self._periodic_gap(xi0, p0)
+        # The DCM starts on the nominal orbit; the CoM halfway between the foot and the DCM
+        # (not on its own orbit: its stable dynamics converge within a few steps, see Fig. 3).
+        self.c = p0 + 0.5 * (xi0 - p0)
         self.cd = self.omega * (xi0 - self.c)
         self.planner.start(0.0, RIGHT, self.feet[RIGHT], self.omega, 0.0)
-
-    def _periodic_gap(self, xi0, p0):
-        # settle the stable part by simulating a few nominal steps is simpler: start with c = p0 + (xi0-p0)/2
-        return 0.5 * (xi0 - p0)
 
     @property
     def dcm(self) -> np.ndarray:

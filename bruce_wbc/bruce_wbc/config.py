@@ -63,6 +63,4 @@ WBC_PARAMS = (
           max=1.0),
     Param("damping_kd", "float", 1.0, "joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]", min=0.0,
           max=20.0),
-    Param("control_rate_hz", "float", 1000.0, "rate of the control loop when not driven by RobotState [Hz]",
-          min=10.0, max=4000.0),
 )

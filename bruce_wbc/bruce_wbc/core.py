@@ -99,7 +99,10 @@ class WholeBodyController:
         self.H = np.zeros((self.n, self.n))
         self.g = np.zeros(self.n)
         self.reg = np.r_[np.full(self.nv, params["w_qdd"]), np.full(self.nf, params["w_force"])]
-        self.last_solution = np.zeros(self.n)
+        # task gains and weights as arrays once (not converted from the parameter lists every tick)
+        self.g3 = {k: _diag3(params[k]) for k in ("lin_kp", "lin_kd", "lin_w", "ang_kd", "ang_w", "torso_kp",
+                                                   "torso_kd", "torso_w", "contact_w", "swing_kp", "swing_kd",
+                                                   "swing_w", "swing_ori_kp", "swing_ori_kd", "swing_ori_w")}
 
     # -------------------------------------------------------------------
     def set_state(self, base_pos, base_rot, base_linvel_world, base_angvel_world, q, dq) -> None:
@@ -144,37 +147,37 @@ class WholeBodyController:
 
     def tasks(self, ref: WbcReference):
         """Yield (name, J, drift, a_des, weight) for every active task (also used by tests)."""
-        p = self.p
+        g = self.g3
         m = self.mass
         # linear momentum: d/dt (m c') = A_g[0:3] qdd + dA_g v [0:3]
-        kp, kd = _diag3(p["lin_kp"]), _diag3(p["lin_kd"])
+        kp, kd = g["lin_kp"], g["lin_kd"]
         target = np.where(np.isnan(ref.com_pos), self.com, ref.com_pos)  # NaN: no position tracking on that axis
         a_lin = kp * (target - self.com) + kd * (ref.com_vel - self.vcom)
-        yield "linear_momentum", self.Ag[0:3], self.dAg_v[0:3], m * a_lin, _diag3(p["lin_w"])
+        yield "linear_momentum", self.Ag[0:3], self.dAg_v[0:3], m * a_lin, g["lin_w"]
         # angular momentum damped to zero (13)
         k = self.hg[3:6]
-        yield "angular_momentum", self.Ag[3:6], self.dAg_v[3:6], -_diag3(p["ang_kd"]) * k, _diag3(p["ang_w"])
+        yield "angular_momentum", self.Ag[3:6], self.dAg_v[3:6], -g["ang_kd"] * k, g["ang_w"]
         # torso orientation (9b), world frame
         jb = self.frame_jacobian(self.base_id)
         rot = self.data.oMf[self.base_id].rotation
         err_body = pin.log3(rot.T @ ref.torso_rot)
         omega = self.frame_velocity(self.base_id)[3:6]
-        a_rot = _diag3(p["torso_kp"]) * (rot @ err_body) - _diag3(p["torso_kd"]) * omega
-        yield "torso_orientation", jb[3:6], self.frame_drift(self.base_id)[3:6], a_rot, _diag3(p["torso_w"])
+        a_rot = g["torso_kp"] * (rot @ err_body) - g["torso_kd"] * omega
+        yield "torso_orientation", jb[3:6], self.frame_drift(self.base_id)[3:6], a_rot, g["torso_w"]
         # stance contacts (12) as soft tasks
         for j, (side, _tag) in enumerate(CONTACTS):
             if ref.stance.get(side, False):
                 fid = self.contact_ids[j]
                 yield (f"contact_{j}", self.frame_jacobian(fid)[0:3], self.frame_drift(fid)[0:3], np.zeros(3),
-                       _diag3(p["contact_w"]))
+                       g["contact_w"])
         # swing ankle position and foot orientation (pitch, yaw)
         for side, (p_ref, v_ref, a_ref) in ref.swing_pos.items():
             fid = self.ankle_ids[side]
             J = self.frame_jacobian(fid)
             vel = self.frame_velocity(fid)
             pos = self.data.oMf[fid].translation
-            a_des = a_ref + _diag3(p["swing_kp"]) * (p_ref - pos) + _diag3(p["swing_kd"]) * (v_ref - vel[0:3])
-            yield f"swing_position_{side}", J[0:3], self.frame_drift(fid)[0:3], a_des, _diag3(p["swing_w"])
+            a_des = a_ref + g["swing_kp"] * (p_ref - pos) + g["swing_kd"] * (v_ref - vel[0:3])
+            yield f"swing_position_{side}", J[0:3], self.frame_drift(fid)[0:3], a_des, g["swing_w"]
             # foot orientation: keep the sole level (pitch) and at the reference yaw, in the heading frame
             rf = self.data.oMf[fid].rotation
             yaw = ref.swing_yaw.get(side, 0.0)
@@ -183,11 +186,11 @@ class WholeBodyController:
             heading = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
             err_h = heading.T @ err_w
             w_h = heading.T @ vel[3:6]
-            kp_o, kd_o = _diag3(p["swing_ori_kp"]), _diag3(p["swing_ori_kd"])
+            kp_o, kd_o = g["swing_ori_kp"], g["swing_ori_kd"]
             a_h = kp_o * err_h - kd_o * w_h
             J_h = heading.T @ J[3:6]
             drift_h = heading.T @ self.frame_drift(fid)[3:6]
-            yield f"swing_orientation_{side}", J_h, drift_h, a_h, _diag3(p["swing_ori_w"])
+            yield f"swing_orientation_{side}", J_h, drift_h, a_h, g["swing_ori_w"]
 
     @property
     def sole_to_ankle(self) -> float:
@@ -237,5 +240,4 @@ class WholeBodyController:
         qdd, f = x[:nv], x[nv:]
         gen = self.M @ qdd + self.nle - jc.T @ f
         tau = np.clip(gen[6:], -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT)
-        self.last_solution = x
         return WbcOutput(tau, qdd, f.reshape(4, 3), SOLVED, res.solve_time_us, float(np.abs(gen[0:6]).max()))

@@ -84,6 +84,10 @@ class ModeMachine:
             return self._go(STANDING, "standing (walking stopped)")
         return self.mode
 
+    def fault(self, reason: str) -> int:
+        """An external watchdog's verdict (e.g. the node's wall-clock state watchdog)."""
+        return self._go(FAULT, reason) if self.mode in (STANDING, WALKING) else self.mode
+
     def _go(self, mode: int, reason: str) -> int:
         self.mode, self.reason = mode, reason
         if mode != WALKING:

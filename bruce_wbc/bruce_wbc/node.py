@@ -94,7 +94,7 @@ class WbcNode:
         self.last_state_wall = time.monotonic()
         self.last_stamp = msg.header.stamp
         o = msg.base_pose.orientation
-        rot = _quat_to_rot(o.w, o.x, o.y, o.z)
+        rot = desc.quat_to_matrix_wxyz(np.array([o.w, o.x, o.y, o.z]))
         tilt = math.acos(max(-1.0, min(1.0, rot[2, 2])))
         qp_ok = True
         mode_before = self.machine.mode
@@ -192,7 +192,7 @@ class WbcNode:
             return
         if time.monotonic() - self.last_state_wall > self.wall_timeout and \
                 self.machine.mode in (modes.STANDING, modes.WALKING):
-            self.machine._go(modes.FAULT, "robot_state stale")
+            self.machine.fault("robot_state stale")
             self.log.warning("robot_state stale: FAULT, damping")
             self._command(modes.FAULT, np.zeros(desc.N_JOINTS))
 
@@ -214,10 +214,6 @@ class _Plan:
         self.footholds = [(f.x, f.y, f.z) for f in msg.footholds]
         self.stance_foot = (msg.stance_foot.x, msg.stance_foot.y, msg.stance_foot.z)
         self.command = (msg.command.linear.x, msg.command.linear.y, msg.command.angular.z)
-
-
-def _quat_to_rot(w, x, y, z) -> np.ndarray:
-    return desc.quat_to_matrix_wxyz(np.array([w, x, y, z]))
 
 
 def main(argv=None) -> int:
