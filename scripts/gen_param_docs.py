@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from bruce_bear_driver.config import DRIVER_PARAMS, SENSOR_NODE_NAME, SENSOR_PARAMS
+from bruce_bear_driver.config import NODE_NAME as DRIVER_NODE
 from bruce_bringup.hold_node import HOLD_PARAMS
 from bruce_bringup.hold_node import NODE_NAME as HOLD_NODE
 from bruce_estimator.config import ESTIMATOR_PARAMS
@@ -19,6 +21,8 @@ from bruce_wbc.config import WBC_PARAMS
 OUT = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
 NODES = [(SIM_NODE, "params/sim.yaml", SIM_PARAMS), (ESTIMATOR_NODE, "params/estimator.yaml", ESTIMATOR_PARAMS),
          (PLANNER_NODE, "params/planner.yaml", PLANNER_PARAMS), (WBC_NODE, "params/wbc.yaml", WBC_PARAMS),
+         (DRIVER_NODE, "params/bear_driver.yaml", DRIVER_PARAMS),
+         (SENSOR_NODE_NAME, "params/sensor_board.yaml", SENSOR_PARAMS),
          (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS)]
 
 

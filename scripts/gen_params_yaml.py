@@ -11,7 +11,9 @@ from pathlib import Path
 
 PARAMS = Path(__file__).resolve().parents[1] / "params"
 SCHEMAS = {"sim": ("bruce_sim.config", "SIM_PARAMS"), "estimator": ("bruce_estimator.config", "ESTIMATOR_PARAMS"),
-           "planner": ("bruce_planner.config", "PLANNER_PARAMS"), "wbc": ("bruce_wbc.config", "WBC_PARAMS")}
+           "planner": ("bruce_planner.config", "PLANNER_PARAMS"), "wbc": ("bruce_wbc.config", "WBC_PARAMS"),
+           "bear_driver": ("bruce_bear_driver.config", "DRIVER_PARAMS"),
+           "sensor_board": ("bruce_bear_driver.config", "SENSOR_PARAMS")}
 
 
 def fmt(v) -> str:
@@ -31,7 +33,8 @@ def main(names) -> None:
     for name in names:
         module, attr = SCHEMAS[name]
         mod = importlib.import_module(module)
-        schema, node = getattr(mod, attr), mod.NODE_NAME
+        schema = getattr(mod, attr)
+        node = mod.SENSOR_NODE_NAME if attr == "SENSOR_PARAMS" else mod.NODE_NAME
         lines = [f"# {node}: generated from {module}.{attr} by scripts/gen_params_yaml.py; edit values here.",
                  f"{node}:", "  ros__parameters:"]
         lines += [f"    {p.name}: {fmt(p.default)}  # {p.description}" for p in schema]

@@ -2,6 +2,8 @@
 
 import pytest
 
+from bruce_bear_driver.config import DRIVER_PARAMS, SENSOR_NODE_NAME, SENSOR_PARAMS
+from bruce_bear_driver.config import NODE_NAME as DRIVER_NODE
 from bruce_bringup.hold_node import HOLD_PARAMS
 from bruce_bringup.hold_node import NODE_NAME as HOLD_NODE
 from bruce_description.params import Param, ParameterError, load_node_params, load_params_file, resolve
@@ -18,7 +20,8 @@ from .conftest import PARAMS
 
 SCHEMAS = [(SIM_NODE, SIM_PARAMS, "sim.yaml"), (HOLD_NODE, HOLD_PARAMS, "hold.yaml"),
            (ESTIMATOR_NODE, ESTIMATOR_PARAMS, "estimator.yaml"), (PLANNER_NODE, PLANNER_PARAMS, "planner.yaml"),
-           (WBC_NODE, WBC_PARAMS, "wbc.yaml")]
+           (WBC_NODE, WBC_PARAMS, "wbc.yaml"), (DRIVER_NODE, DRIVER_PARAMS, "bear_driver.yaml"),
+           (SENSOR_NODE_NAME, SENSOR_PARAMS, "sensor_board.yaml")]
 
 
 @pytest.mark.parametrize("node,schema,fname", SCHEMAS)

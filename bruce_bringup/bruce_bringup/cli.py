@@ -1,6 +1,7 @@
 """The `bruce` command line.
 
   bruce demo              the main job: the graph on the MuJoCo robot, with a live summary
+  bruce scenario          one scenario (commands, pushes, terrain, ...) -> DIR/metrics.json, DIR/fig4.png
   bruce launch sim        start the graph (sim, estimator, controller) until Ctrl-C
   bruce bench sim         sim benchmarks -> DIR/sim.json
   bruce bench estimator   estimator benchmarks -> DIR/estimator.json
@@ -136,6 +137,28 @@ def cmd_demo(args) -> int:
     return code
 
 
+def cmd_scenario(args) -> int:
+    from . import scenario as scn
+
+    sc = scn.Scenario(duration=args.duration, commands=scn.parse_cmd(args.cmd),
+                      pushes=[scn.parse_push(p) for p in args.push], walk_at=None if args.stand_only else args.walk_at,
+                      stand_at=args.stand_at, damp_at=args.damp_at, terrain=args.terrain,
+                      terrain_height=args.terrain_height, slope_deg=args.slope, friction=args.friction,
+                      mass_scale=args.mass_scale, sensor_noise=args.sensor_noise == "on", solver=args.solver,
+                      seed=args.seed)
+    mode = "inproc" if args.inproc else "graph"
+    print(f"bruce scenario ({mode}): {args.duration:.1f} s, cmd {args.cmd}, {len(sc.pushes)} push(es), terrain "
+          f"{sc.terrain}, mass scale {sc.mass_scale}, noise {args.sensor_noise}, solver {sc.solver}", flush=True)
+    m = scn.run(sc, args.out, mode=mode, params_dir=args.params, title=args.title or f"bruce scenario ({mode})")
+    v = m["mean_velocity"]
+    print(f"bruce scenario: {'FELL' if m['fell'] else 'upright'}, {m['steps']} steps, distance "
+          f"({m['distance_m'][0]:.3f}, {m['distance_m'][1]:.3f}) m, mean velocity "
+          f"{'-' if v is None else '(%.3f, %.3f, %.3f)' % tuple(v)}, velocity error "
+          f"{m['vel_error_mps'] if m['vel_error_mps'] is None else round(m['vel_error_mps'], 3)} m/s, max tilt "
+          f"{m['max_tilt_deg']:.1f} deg, {m['wall_s']:.0f} s wall -> {args.out}/metrics.json", flush=True)
+    return 1 if m["fell"] else 0
+
+
 def cmd_launch(args) -> int:
     launcher = Launcher(_graph_specs(args, lockstep=args.lockstep), log_dir=args.log_dir)
     launcher.start()
@@ -194,6 +217,30 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--verbose", action="store_true", help="show the nodes' logs")
     demo.add_argument("--log-dir", type=Path, default=Path("runs/demo"))
     demo.set_defaults(func=cmd_demo)
+
+    sc = sub.add_parser("scenario", help="one scenario -> DIR/metrics.json and DIR/fig4.png")
+    mode = sc.add_mutually_exclusive_group()
+    mode.add_argument("--graph", action="store_true", help="every node its own process over DDS (default)")
+    mode.add_argument("--inproc", action="store_true", help="all cores in this process, lockstep, no DDS")
+    sc.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
+    sc.add_argument("--cmd", default="0,0,0", help="VX,VY,WZ or a file of 't vx vy wz' lines")
+    sc.add_argument("--push", action="append", default=[], metavar="FX,FY,T0,DUR",
+                    help="world-frame force on the torso [N] from T0 for DUR s (repeatable)")
+    sc.add_argument("--walk-at", type=float, default=1.0, help="request WALKING at this sim time [s]")
+    sc.add_argument("--stand-only", action="store_true", help="never walk")
+    sc.add_argument("--stand-at", type=float, default=None, help="request STANDING at this sim time [s]")
+    sc.add_argument("--damp-at", type=float, default=None, help="request DAMPING at this sim time [s]")
+    sc.add_argument("--terrain", default="flat", choices=["flat", "slats", "slope", "soft", "sliding"])
+    sc.add_argument("--terrain-height", type=float, default=0.01, help="slat height [m]")
+    sc.add_argument("--slope", type=float, default=5.0, help="slope [deg]")
+    sc.add_argument("--friction", type=float, default=1.0)
+    sc.add_argument("--mass-scale", type=float, default=1.0, help="scales the simulated robot's masses")
+    sc.add_argument("--sensor-noise", choices=["on", "off"], default="off")
+    sc.add_argument("--solver", choices=["daqp", "osqp"], default="daqp")
+    sc.add_argument("--seed", type=int, default=0)
+    sc.add_argument("--title", default="")
+    sc.add_argument("--out", type=Path, required=True)
+    sc.set_defaults(func=cmd_scenario)
 
     launch = sub.add_parser("launch", help="start the graph")
     launch.add_argument("profile", choices=["sim"])

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bruce_description import model as desc
-from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
+from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_description.params import load_node_params
 
 PLANNER_DECIMATION = 2  # planner at 500 Hz with a 1 kHz control tick (the paper's rate)
@@ -36,6 +36,14 @@ class RunLog:
     qp_status: list = field(default_factory=list)
     wbc_us: list = field(default_factory=list)  # set_state + QP + torques + swing IK
     swing_err: list = field(default_factory=list)  # |ankle reference - ankle| of the swing foot [m]
+    planner_us: list = field(default_factory=list)  # planner tick (QP update + solve + gait phase)
+    est_ori_err_deg: list = field(default_factory=list)  # estimate vs ground truth
+    est_vel_err: list = field(default_factory=list)  # |base velocity error| [m/s]
+    est_com_err: list = field(default_factory=list)  # |CoM position error| [m]
+    cmd: list = field(default_factory=list)  # commanded (v_x, v_y, w_z)
+    yaw: list = field(default_factory=list)  # true torso yaw [rad]
+    push: list = field(default_factory=list)  # a push is acting (bool)
+    touchdowns: list = field(default_factory=list)  # (time, duration of the step that ended)
     fell: bool = False
 
 
@@ -76,7 +84,26 @@ class InprocRunner:
         self.plan = None
         self.ticks = 0
         self.cmd_vel = [0.0, 0.0, 0.0]
+        self.pushes: list = []  # pending (t0, force (3,), duration), sorted by t0
+        self.stop_requested = False
+        self.walk_requested = False
+        self.damping = False
         self.log = RunLog()
+        self._sole_sites = [self.sim.model.site(desc.SOLE_FRAMES[s]).id for s in "lr"]
+        self._base_body = self.sim.model.body(desc.BASE_BODY).id
+
+    def schedule_push(self, t0: float, force, duration: float) -> None:
+        """A world-frame force on the torso from sim time t0 for ``duration`` s."""
+        self.pushes.append((float(t0), np.asarray(force, dtype=float), float(duration)))
+        self.pushes.sort(key=lambda p: p[0])
+
+    def damp(self) -> None:
+        """DAMPING from now on (the controllers stop; the estimator keeps running)."""
+        self.damping = True
+
+    def stop_walking(self) -> None:
+        """Back to standing at the next touchdown (as the WBC's WALKING -> STANDING)."""
+        self.stop_requested = True
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
         """The velocity command, re-sent every planner tick as a /cmd_vel publisher would."""
@@ -90,11 +117,19 @@ class InprocRunner:
         from bruce_wbc.core import WbcReference
 
         sim, est, wbc, planner = self.sim, self.est, self.wbc, self.planner
+        while self.pushes and self.pushes[0][0] <= sim.time + 1e-9:
+            _t0, force, duration = self.pushes.pop(0)
+            sim.apply_push(force, duration)
         s = sim.sensors()
         e = est.update(EstimatorSample(s.time, s.q, s.dq, s.gyro, s.accel, s.contacts))
         if not e.valid:
             sim.set_command(self.idle)
             sim.step()
+            return
+        if self.damping:
+            sim.set_command(ActuatorCommand(MODE_DAMPING, stamp=sim.time))
+            sim.step()
+            self._record(e, None)
             return
         t_wbc = time.perf_counter()
         wbc.set_state(e.base_pos, e.base_rot, e.base_linvel, e.base_angvel, e.q, e.dq)
@@ -104,7 +139,7 @@ class InprocRunner:
             self.stand_ref = WbcReference(np.array([feet[0], feet[1], feet[2] + self.wp["stand_com_height"]]),
                                           np.zeros(3), np.eye(3), {"l": True, "r": True})
         ref = self.stand_ref
-        if getattr(self, "walk_requested", False):
+        if self.walk_requested:
             feet = {side: wbc.data.oMf[fid].translation.copy() for side, fid in self.sole.items()}
             heading = math.atan2(e.base_rot[1, 0], e.base_rot[0, 0])
             if not self.walking:
@@ -112,10 +147,19 @@ class InprocRunner:
                 planner.start(t, stance, feet[stance], e.omega, heading)
                 self.walking = True
             if self.plan is None or self.ticks % PLANNER_DECIMATION == 0:
+                t_plan = time.perf_counter()
                 planner.cmd.set(self.cmd_vel, t)
                 swing = 1 if planner.stance == 0 else 0
                 contact = e.contact["r" if swing == 1 else "l"]
+                duration = planner.duration
                 self.plan = planner.tick(t, e.dcm, e.omega, heading, feet, contact)
+                self.log.planner_us.append((time.perf_counter() - t_plan) * 1e6)
+                if self.plan.touchdown:
+                    self.log.touchdowns.append((t, duration))
+                    if self.stop_requested:  # both feet down: stand from the next tick on
+                        planner.stop()
+                        self.walking = self.walk_requested = self.stop_requested = False
+                        self.stand_ref = None
             ankles = {side: wbc.data.oMf[wbc.ankle_ids[side]].translation.copy() for side in "lr"}
             c, s_ = math.cos(heading), math.sin(heading)
             v_cmd = planner.cmd.active
@@ -137,17 +181,27 @@ class InprocRunner:
         self._record(e, out)
 
     def _record(self, e, out) -> None:
-        g = self.sim.ground_truth()
+        sim = self.sim
+        g = sim.ground_truth()
         lg = self.log
-        lg.t.append(self.sim.time)
+        lg.t.append(sim.time)
         lg.com.append(g.com_pos.copy())
         lg.dcm.append(e.dcm.copy())
         lg.base.append(g.base_pos.copy())
+        rot = sim.data.xmat[self._base_body].reshape(3, 3)
+        c = (np.trace(e.base_rot.T @ rot) - 1.0) / 2.0
+        lg.est_ori_err_deg.append(math.degrees(math.acos(max(-1.0, min(1.0, c)))))
+        lg.est_vel_err.append(float(np.linalg.norm(e.base_linvel - g.base_linvel)))
+        lg.est_com_err.append(float(np.linalg.norm(e.com_pos - g.com_pos)))
+        lg.feet.append(np.array([sim.data.site_xpos[i][:2] for i in self._sole_sites]).ravel())
+        lg.yaw.append(math.atan2(rot[1, 0], rot[0, 0]))
+        lg.cmd.append(tuple(self.cmd_vel))
+        lg.push.append(sim.push_active)
         lg.tilt.append(math.degrees(self.sim.torso_tilt()))
-        lg.qp_status.append(out.status)
+        lg.qp_status.append(out.status if out is not None else 1)
         lg.step_duration.append(self.planner.duration if self.walking else math.nan)
         lg.stance.append(self.planner.stance if self.walking else -1)
-        if lg.tilt[-1] > 45.0 or g.base_pos[2] < 0.2:
+        if not self.damping and (lg.tilt[-1] > 45.0 or g.base_pos[2] < 0.2):  # damped: sitting down is fine
             lg.fell = True
 
     def run_until(self, t_end: float) -> RunLog:

@@ -20,7 +20,7 @@ import yaml
 
 PARAMS_DIR_ENV = "BRUCE_PARAMS_DIR"
 
-_KINDS = ("float", "int", "bool", "str", "float_array", "str_array")
+_KINDS = ("float", "int", "bool", "str", "float_array", "int_array", "str_array")
 
 
 class ParameterError(ValueError):
@@ -71,6 +71,16 @@ class Param:
             value = [float(v) for v in value]
             if not all(math.isfinite(v) for v in value):
                 raise ParameterError(f"{key}: all values must be finite, got {value!r}")
+            if self.length is not None and len(value) != self.length:
+                raise ParameterError(f"{key}: expected {self.length} values, got {len(value)}")
+            for v in value:
+                self._range(key, v)
+        elif kind == "int_array":
+            if not isinstance(value, (list, tuple)) or not all(
+                isinstance(v, int) and not isinstance(v, bool) for v in value
+            ):
+                raise ParameterError(f"{key}: expected a list of integers, got {value!r}")
+            value = [int(v) for v in value]
             if self.length is not None and len(value) != self.length:
                 raise ParameterError(f"{key}: expected {self.length} values, got {len(value)}")
             for v in value:
@@ -162,6 +172,7 @@ def declare_and_load(node, schema: Sequence[Param]) -> dict[str, Any]:
         "bool": ParameterType.PARAMETER_BOOL,
         "str": ParameterType.PARAMETER_STRING,
         "float_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+        "int_array": ParameterType.PARAMETER_INTEGER_ARRAY,
         "str_array": ParameterType.PARAMETER_STRING_ARRAY,
     }
     name = node.get_name()

@@ -9,7 +9,8 @@ uint8 MODE_FAULT=5
 std_msgs/Header header
 string node                # which node reports
 uint8 mode
-float64 tick_time_us       # whole control tick [us]
+float64 tick_time_us       # whole control tick, median of the last 200 ticks [us]
+float64 tick_time_us_p99   # 99th percentile of the last 1000 ticks [us]
 float64 qp_solve_time_us   # QP solve alone [us]
 int32 qp_status            # backend status code (1 = solved)
 uint32 qp_failures         # failures since start

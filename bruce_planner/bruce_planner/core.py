@@ -324,6 +324,8 @@ class FootstepPlanner:
         self.p = p
         self.qp = DcmStepQP(p)
         self.cmd = CommandFilter(p)
+        self.vel_scale = np.asarray(p["vel_scale"], dtype=float)
+        self.vel_offset = np.asarray(p["vel_offset"], dtype=float)
         self.walking = False
         self.qp_failures = 0
         self.last_qp_us = 0.0
@@ -366,7 +368,8 @@ class FootstepPlanner:
         remaining = self.duration - elapsed
         if remaining > p["adapt_cutoff"] or touchdown:
             out = self.qp.update_and_solve(StepQPInput(np.asarray(xi[:2], dtype=float), self.stance_foot[:2],
-                                                       elapsed, omega, self.stance, self.heading, self.cmd.active))
+                                                       elapsed, omega, self.stance, self.heading,
+                                                       self.planned_velocity()))
             self.last_qp_us = out.solve_time_us
             if out.status == SOLVED and math.isfinite(out.duration):
                 z = self.stance_foot[2]
@@ -383,6 +386,11 @@ class FootstepPlanner:
         plan.reason = self.fault
         self.plan = plan
         return plan
+
+    def planned_velocity(self) -> np.ndarray:
+        """The velocity the step pattern is planned for: the filtered command through the
+        velocity calibration (the whole-body robot does not walk exactly the LIPM's speed)."""
+        return self.cmd.active * self.vel_scale + self.vel_offset
 
     def _switch(self, t: float, feet: dict, heading: float) -> None:
         self.stance = LEFT if self.stance == RIGHT else RIGHT

@@ -66,6 +66,7 @@ class WbcNode:
         self.qp_us = 0.0
         self.qp_status = 0
         self.qp_failures = 0
+        self.deadline_misses = 0
         self.last_stamp = None
         self.plan = None
         self.plan_time = -math.inf  # sim time of the latest plan
@@ -135,7 +136,10 @@ class WbcNode:
                 self.walk_start = t_now
                 self.plan = None
         self._command(mode, np.asarray(msg.q))
-        self.tick_us.append((time.perf_counter() - t0) * 1e6)
+        tick_us = (time.perf_counter() - t0) * 1e6
+        self.tick_us.append(tick_us)
+        if tick_us > self.p["tick_deadline_us"]:
+            self.deadline_misses += 1
         if len(self.tick_us) > 5000:
             del self.tick_us[:2500]
 
@@ -200,7 +204,9 @@ class WbcNode:
         s = self.ControllerStatus(node=NODE_NAME, mode=self.machine.mode, reason=self.machine.reason)
         s.header.stamp = self.node.get_clock().now().to_msg()
         s.tick_time_us = float(np.median(self.tick_us[-200:])) if self.tick_us else 0.0
+        s.tick_time_us_p99 = float(np.percentile(self.tick_us[-1000:], 99)) if self.tick_us else 0.0
         s.qp_solve_time_us, s.qp_status, s.qp_failures = float(self.qp_us), int(self.qp_status), self.qp_failures
+        s.deadline_misses = self.deadline_misses
         self.pub_status.publish(s)
 
 

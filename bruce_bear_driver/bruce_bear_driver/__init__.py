@@ -1,0 +1,1 @@
+"""BEAR actuator bus driver, its fake, and the sensing-board driver."""

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>bruce_bear_driver</name>
+  <version>0.1.0</version>
+  <description>BEAR actuator bus (RS-485) and sensing-board driver for BRUCE, interchangeable with the sim node.</description>
+  <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_description</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,10 @@
+# bruce_sensor_board: generated from bruce_bear_driver.config.SENSOR_PARAMS by scripts/gen_params_yaml.py; edit values here.
+bruce_sensor_board:
+  ros__parameters:
+    port: "/dev/ttyACM0"  # serial device of the sensing board (USB CDC)
+    baud: 921600  # baud rate (ignored by USB CDC devices)
+    frame_id: "imu_link"  # frame of the published Imu
+    read_timeout_s: 0.01  # serial read timeout [s]
+    stale_timeout_s: 0.05  # no valid frame for this long -> reported stale [s]
+    gyro_std: 0.005  # gyro noise std for the Imu covariance [rad/s]
+    accel_std: 0.05  # accelerometer noise std for the Imu covariance [m/s^2]
