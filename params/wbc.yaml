@@ -32,6 +32,7 @@ bruce_wbc:
     swing_apex_time: 0.09  # time of the swing apex after lift-off [s]
     swing_landing_offset: -0.002  # landing target relative to the stance foot height [m]
     swing_late_descent_speed: 0.2  # descent speed when contact is late [m/s]
+    heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]
     tick_deadline_us: 1000.0  # a control tick longer than this counts as a deadline miss (1 kHz control) [us]
     auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)
     state_timeout_s: 0.05  # RobotState older than this -> FAULT [s]

@@ -145,6 +145,7 @@ class InprocRunner:
             if not self.walking:
                 stance = 0 if abs(e.dcm[1] - feet[0][1]) < abs(e.dcm[1] - feet[1][1]) else 1
                 planner.start(t, stance, feet[stance], e.omega, heading)
+                self.walking_ref.reset()
                 self.walking = True
             if self.plan is None or self.ticks % PLANNER_DECIMATION == 0:
                 t_plan = time.perf_counter()
@@ -164,7 +165,8 @@ class InprocRunner:
             c, s_ = math.cos(heading), math.sin(heading)
             v_cmd = planner.cmd.active
             ref = self.walking_ref.reference(t, self.plan, ankles, heading,
-                                             np.array([c * v_cmd[0] - s_ * v_cmd[1], s_ * v_cmd[0] + c * v_cmd[1]]))
+                                             np.array([c * v_cmd[0] - s_ * v_cmd[1], s_ * v_cmd[0] + c * v_cmd[1]]),
+                                             v_cmd[2])
         out = wbc.solve(ref)
         q_ref, dq_ref = e.q.copy(), np.zeros(10)
         kp, kd = np.full(10, self.wp["joint_kp"]), np.full(10, self.wp["joint_kd"])

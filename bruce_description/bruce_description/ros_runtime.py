@@ -95,4 +95,13 @@ def node_main(factory, node_name: str, argv=None) -> int:
         print(f"{node_name}: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    return run_node(wrapper.node, stop)
+    except (RuntimeError, OSError) as exc:  # hardware start-up: a missing motor, no serial port
+        print(f"{node_name}: start-up failed: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 3
+    try:
+        return run_node(wrapper.node, stop)
+    finally:
+        destroy = getattr(wrapper, "destroy", None)
+        if destroy is not None:
+            destroy()

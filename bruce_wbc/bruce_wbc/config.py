@@ -47,6 +47,8 @@ WBC_PARAMS = (
           min=-0.05, max=0.05),
     Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late [m/s]", min=0.0, max=2.0),
     # modes and safety
+    Param("heading_error_max", "float", 0.3, "the walking heading reference stays within this of the "
+          "measured heading [rad]", min=0.0, max=3.2),
     Param("tick_deadline_us", "float", 1000.0, "a control tick longer than this counts as a deadline miss "
           "(1 kHz control) [us]", min=1.0, max=1e6),
     Param("auto_stand", "bool", True, "request STANDING as soon as the estimate is valid (else wait for a "

@@ -135,6 +135,7 @@ class WbcNode:
             if mode == modes.WALKING:
                 self.walk_start = t_now
                 self.plan = None
+                self.walking_ref.reset()
         self._command(mode, np.asarray(msg.q))
         tick_us = (time.perf_counter() - t0) * 1e6
         self.tick_us.append(tick_us)
@@ -159,7 +160,7 @@ class WbcNode:
         cmd = self.plan.command
         c, s = math.cos(heading), math.sin(heading)
         v_cmd = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]])
-        ref = self.walking_ref.reference(t, self.plan, ankles, heading, v_cmd)
+        ref = self.walking_ref.reference(t, self.plan, ankles, heading, v_cmd, cmd[2])
         for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
             q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
             self.swing_cmd = (side, q_leg, dq_leg)

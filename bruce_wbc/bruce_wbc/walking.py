@@ -4,7 +4,9 @@ Per tick: the stance foot carries the contact task and the force bounds, the
 swing foot follows a regenerated swing trajectory to the planned foothold at
 the adapted step end, the CoM height is held above the stance foot, the
 horizontal CoM velocity is tracked loosely, the torso is kept level at the
-walking heading.
+commanded heading (the heading at the walk start plus the integrated yaw-rate
+command, held within `heading_error_max` of the measured one), so that yaw
+drift from foot slip and swing reaction torques is corrected, not accumulated.
 """
 
 from __future__ import annotations
@@ -26,8 +28,28 @@ class WalkingReference:
                                      p["swing_late_descent_speed"])
         self.sole_to_ankle = sole_to_ankle  # ankle x offset from the sole centre in the foot frame [m]
         self.phase_start = None
+        self.heading_ref = None
+        self.t_last = None
 
-    def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray) -> WbcReference:
+    def reset(self) -> None:
+        """A new walk: the heading reference restarts from the measured heading."""
+        self.heading_ref = None
+        self.phase_start = None
+
+    def _heading(self, t: float, heading: float, yaw_rate: float) -> float:
+        if self.heading_ref is None:
+            self.heading_ref = heading
+        else:
+            self.heading_ref += yaw_rate * (t - self.t_last)
+        self.t_last = t
+        lim = self.p["heading_error_max"]
+        err = math.remainder(self.heading_ref - heading, math.tau)
+        if abs(err) > lim:
+            self.heading_ref = heading + math.copysign(lim, err)
+        return self.heading_ref
+
+    def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray,
+                  yaw_rate_cmd: float = 0.0) -> WbcReference:
         stance = SIDE[plan.stance]
         swing = "r" if stance == "l" else "l"
         if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
@@ -38,7 +60,9 @@ class WalkingReference:
         target_xy = foothold[0:2] + self.sole_to_ankle * np.array([c, s])
         self.swing.update_plan(t, target_xy, plan.phase_start + plan.duration, float(ankles[stance][2]))
         p_ref, v_ref, a_ref = self.swing.evaluate(t)
-        level = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        h = self._heading(t, heading, yaw_rate_cmd)
+        ch, sh = math.cos(h), math.sin(h)
+        level = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
         com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p["stand_com_height"]])
         return WbcReference(com_ref, np.array([com_vel_cmd[0], com_vel_cmd[1], 0.0]), level,
-                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: heading})
+                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: h})
