@@ -26,7 +26,7 @@ bruce_planner:
     cmd_step_delta_vx: 0.05  # largest change of v_x per step [m/s]
     cmd_step_delta_vy: 0.05  # largest change of v_y per step [m/s]
     cmd_step_delta_wz: 0.2  # largest change of the yaw rate per step [rad/s]
-    vel_scale: [1.0, 1.0, 1.0]  # velocity calibration: planned = scale * command + offset, per axis (v_x, v_y, w_z)
-    vel_offset: [0.0, 0.0, 0.0]  # velocity calibration offset (v_x [m/s], v_y [m/s], w_z [rad/s]); measured with `bruce calibrate`
+    vel_scale: [1.85, 1.64, 1.0]  # velocity calibration: planned = scale * command + offset, per axis (v_x, v_y, w_z)
+    vel_offset: [-0.28, 0.0, 0.0]  # velocity calibration offset (v_x [m/s], v_y [m/s], w_z [rad/s]); measured with `bruce calibrate`
     replan_rate_hz: 500.0  # replan rate [Hz]
     state_timeout_s: 0.05  # RobotState older than this -> no new plan [s]

@@ -10,9 +10,9 @@ bruce_wbc:
     torso_kp: [500.0, 500.0, 200.0]  # torso orientation Kp [1/s^2]
     torso_kd: [25.0, 25.0, 20.0]  # torso orientation Kd [1/s]
     contact_w: [1000.0, 1000.0, 1000.0]  # stance contact (zero acceleration) task weight
-    swing_w: [10.0, 10.0, 10.0]  # swing ankle position task weight
-    swing_kp: [100.0, 100.0, 100.0]  # swing ankle position Kp [1/s^2]
-    swing_kd: [10.0, 10.0, 10.0]  # swing ankle position Kd [1/s]
+    swing_w: [1000.0, 1000.0, 1000.0]  # swing ankle position task weight
+    swing_kp: [300.0, 300.0, 300.0]  # swing ankle position Kp [1/s^2]
+    swing_kd: [30.0, 30.0, 30.0]  # swing ankle position Kd [1/s]
     swing_ori_w: [0.0, 1.0, 1.0]  # swing foot orientation weight (roll unused on a line foot, pitch, yaw)
     swing_ori_kp: [0.0, 50.0, 300.0]  # swing foot orientation Kp (low pitch gain for blind walking)
     swing_ori_kd: [0.0, 10.0, 50.0]  # swing foot orientation Kd
@@ -32,6 +32,7 @@ bruce_wbc:
     swing_apex_time: 0.09  # time of the swing apex after lift-off [s]
     swing_landing_offset: -0.002  # landing target relative to the stance foot height [m]
     swing_late_descent_speed: 0.2  # descent speed when contact is late [m/s]
+    lipm_feedforward: 1.0  # walking: feed-forward horizontal CoM acceleration k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]
     tick_deadline_us: 1000.0  # a control tick longer than this counts as a deadline miss (1 kHz control) [us]
     auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)

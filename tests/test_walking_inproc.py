@@ -34,3 +34,13 @@ def test_moves_forward_and_adapts_step_timing_within_bounds(forward_walk):
     durations = np.array([d for d in log.step_duration if np.isfinite(d)])
     assert durations.min() >= p["t_min"] - 1e-9 and durations.max() <= p["t_max"] + 1e-9
     assert durations.std() > 1e-3  # the timing is adapted, not fixed
+
+
+def test_swing_ankle_follows_its_trajectory(forward_walk):
+    """Issue 6: the swing ankle tracks its regenerated quintic (stance foot fixed in contact)
+    within 1 cm; measured here p50 3 mm, p99 10 mm."""
+    _runner, log = forward_walk
+    err = np.asarray(log.swing_err)
+    assert len(err) > 1000
+    assert np.percentile(err, 90) < 0.01
+    assert err.max() < 0.02

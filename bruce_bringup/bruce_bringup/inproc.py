@@ -166,7 +166,7 @@ class InprocRunner:
             v_cmd = planner.cmd.active
             ref = self.walking_ref.reference(t, self.plan, ankles, heading,
                                              np.array([c * v_cmd[0] - s_ * v_cmd[1], s_ * v_cmd[0] + c * v_cmd[1]]),
-                                             v_cmd[2])
+                                             v_cmd[2], wbc.com)
         out = wbc.solve(ref)
         q_ref, dq_ref = e.q.copy(), np.zeros(10)
         kp, kd = np.full(10, self.wp["joint_kp"]), np.full(10, self.wp["joint_kd"])

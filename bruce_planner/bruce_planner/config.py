@@ -37,9 +37,9 @@ PLANNER_PARAMS = (
     Param("cmd_step_delta_vx", "float", 0.05, "largest change of v_x per step [m/s]", min=0.0, max=2.0),
     Param("cmd_step_delta_vy", "float", 0.05, "largest change of v_y per step [m/s]", min=0.0, max=2.0),
     Param("cmd_step_delta_wz", "float", 0.2, "largest change of the yaw rate per step [rad/s]", min=0.0, max=5.0),
-    Param("vel_scale", "float_array", [1.0, 1.0, 1.0], "velocity calibration: planned = scale * command + "
+    Param("vel_scale", "float_array", [1.85, 1.64, 1.0], "velocity calibration: planned = scale * command + "
           "offset, per axis (v_x, v_y, w_z)", min=0.0, max=3.0, length=3),
-    Param("vel_offset", "float_array", [0.0, 0.0, 0.0], "velocity calibration offset (v_x [m/s], v_y [m/s], "
+    Param("vel_offset", "float_array", [-0.28, 0.0, 0.0], "velocity calibration offset (v_x [m/s], v_y [m/s], "
           "w_z [rad/s]); measured with `bruce calibrate`", min=-1.0, max=1.0, length=3),
     Param("replan_rate_hz", "float", 500.0, "replan rate [Hz]", min=1.0, max=2000.0),
     Param("state_timeout_s", "float", 0.05, "RobotState older than this -> no new plan [s]", min=0.001,

@@ -19,9 +19,9 @@ WBC_PARAMS = (
     _v3("torso_kp", (500.0, 500.0, 200.0), "torso orientation Kp [1/s^2]"),
     _v3("torso_kd", (25.0, 25.0, 20.0), "torso orientation Kd [1/s]"),
     _v3("contact_w", (1000.0, 1000.0, 1000.0), "stance contact (zero acceleration) task weight"),
-    _v3("swing_w", (10.0, 10.0, 10.0), "swing ankle position task weight"),
-    _v3("swing_kp", (100.0, 100.0, 100.0), "swing ankle position Kp [1/s^2]"),
-    _v3("swing_kd", (10.0, 10.0, 10.0), "swing ankle position Kd [1/s]"),
+    _v3("swing_w", (1000.0, 1000.0, 1000.0), "swing ankle position task weight"),
+    _v3("swing_kp", (300.0, 300.0, 300.0), "swing ankle position Kp [1/s^2]"),
+    _v3("swing_kd", (30.0, 30.0, 30.0), "swing ankle position Kd [1/s]"),
     _v3("swing_ori_w", (0.0, 1.0, 1.0), "swing foot orientation weight (roll unused on a line foot, pitch, yaw)"),
     _v3("swing_ori_kp", (0.0, 50.0, 300.0), "swing foot orientation Kp (low pitch gain for blind walking)"),
     _v3("swing_ori_kd", (0.0, 10.0, 50.0), "swing foot orientation Kd"),
@@ -47,6 +47,8 @@ WBC_PARAMS = (
           min=-0.05, max=0.05),
     Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late [m/s]", min=0.0, max=2.0),
     # modes and safety
+    Param("lipm_feedforward", "float", 1.0, "walking: feed-forward horizontal CoM acceleration "
+          "k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)", min=0.0, max=2.0),
     Param("heading_error_max", "float", 0.3, "the walking heading reference stays within this of the "
           "measured heading [rad]", min=0.0, max=3.2),
     Param("tick_deadline_us", "float", 1000.0, "a control tick longer than this counts as a deadline miss "

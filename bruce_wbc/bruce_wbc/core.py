@@ -42,6 +42,7 @@ class WbcReference:
     stance: dict  # {"l": bool, "r": bool}: feet in stance (contact task active, forces allowed)
     swing_pos: dict = field(default_factory=dict)  # side -> (p, v, a) ankle references
     swing_yaw: dict = field(default_factory=dict)  # side -> yaw of the swing foot [rad]
+    com_acc_ff: np.ndarray | None = None  # (3,) feed-forward CoM acceleration (walking: the LIPM's) [m/s^2]
 
 
 @dataclass
@@ -153,6 +154,8 @@ class WholeBodyController:
         kp, kd = g["lin_kp"], g["lin_kd"]
         target = np.where(np.isnan(ref.com_pos), self.com, ref.com_pos)  # NaN: no position tracking on that axis
         a_lin = kp * (target - self.com) + kd * (ref.com_vel - self.vcom)
+        if ref.com_acc_ff is not None:
+            a_lin = a_lin + ref.com_acc_ff
         yield "linear_momentum", self.Ag[0:3], self.dAg_v[0:3], m * a_lin, g["lin_w"]
         # angular momentum damped to zero (13)
         k = self.hg[3:6]

@@ -160,7 +160,7 @@ class WbcNode:
         cmd = self.plan.command
         c, s = math.cos(heading), math.sin(heading)
         v_cmd = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]])
-        ref = self.walking_ref.reference(t, self.plan, ankles, heading, v_cmd, cmd[2])
+        ref = self.walking_ref.reference(t, self.plan, ankles, heading, v_cmd, cmd[2], core.com)
         for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
             q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
             self.swing_cmd = (side, q_leg, dq_leg)
@@ -221,6 +221,7 @@ class _Plan:
         self.footholds = [(f.x, f.y, f.z) for f in msg.footholds]
         self.stance_foot = (msg.stance_foot.x, msg.stance_foot.y, msg.stance_foot.z)
         self.command = (msg.command.linear.x, msg.command.linear.y, msg.command.angular.z)
+        self.omega = float(msg.omega)
 
 
 def main(argv=None) -> int:

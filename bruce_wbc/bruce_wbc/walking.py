@@ -49,7 +49,7 @@ class WalkingReference:
         return self.heading_ref
 
     def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray,
-                  yaw_rate_cmd: float = 0.0) -> WbcReference:
+                  yaw_rate_cmd: float = 0.0, com: np.ndarray | None = None) -> WbcReference:
         stance = SIDE[plan.stance]
         swing = "r" if stance == "l" else "l"
         if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
@@ -64,5 +64,11 @@ class WalkingReference:
         ch, sh = math.cos(h), math.sin(h)
         level = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
         com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p["stand_com_height"]])
+        acc_ff = None
+        k_ff = self.p["lipm_feedforward"]
+        if com is not None and k_ff > 0.0:  # the LIPM's CoM acceleration about the planned stance point
+            w2 = float(plan.omega) ** 2
+            sf = plan.stance_foot
+            acc_ff = np.array([k_ff * w2 * (com[0] - sf[0]), k_ff * w2 * (com[1] - sf[1]), 0.0])
         return WbcReference(com_ref, np.array([com_vel_cmd[0], com_vel_cmd[1], 0.0]), level,
-                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: h})
+                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: h}, acc_ff)

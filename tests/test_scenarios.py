@@ -1,0 +1,88 @@
+"""The paper's experiments as scenarios (in-process lockstep: the same cores as the nodes),
+plus the mode changes on the full graph. Pass criteria: no fall, command tracked, plan adapted."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bruce_bringup.scenario import Push, Scenario, metrics, plot_fig4, run_graph, run_inproc
+
+VEL_TOL = 0.05  # [m/s] after calibration (issue 7)
+YAW_TOL = 0.1  # [rad/s]
+
+
+@pytest.mark.parametrize("cmd", [(0.3, 0.0, 0.0), (-0.2, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, -0.1, 0.0),
+                                 (0.0, 0.0, 0.5), (0.2, 0.05, 0.3)],
+                         ids=["forward", "backward", "left", "right", "turn", "combined"])
+def test_omnidirectional_walking_tracks_the_command(cmd):
+    sc = Scenario(duration=5.0, commands=[(0.0, *cmd)])
+    m = metrics(sc, run_inproc(sc))
+    assert not m["fell"]
+    v = m["mean_velocity"]
+    assert math.hypot(v[0] - cmd[0], v[1] - cmd[1]) < VEL_TOL, v
+    assert abs(v[2] - cmd[2]) < YAW_TOL, v
+
+
+@pytest.fixture(scope="module")
+def push_run():
+    pushes = [Push(0.0, 12.0, 2.0, 0.1), Push(0.0, -12.0, 4.0, 0.1), Push(12.0, 0.0, 6.0, 0.1),
+              Push(-12.0, 0.0, 8.0, 0.1)]
+    sc = Scenario(duration=10.0, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=pushes, sensor_noise=True)
+    s = run_inproc(sc)
+    return sc, s, metrics(sc, s)
+
+
+def test_push_recovery_as_in_the_paper(push_run):
+    _sc, _s, m = push_run
+    assert not m["fell"]
+    assert m["duration_s"] >= 9.99
+    assert m["max_tilt_deg"] < 25.0
+
+
+def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
+    sc, s, m = push_run
+    t = np.asarray(s.t)
+    T = np.asarray(s.step_duration)
+    steady = T[(t > 1.5) & (t < 1.95)]
+    for p in sc.pushes:
+        if p.fx != 0.0:  # a sagittal push: the adapted duration leaves its steady band right after it
+            after = T[(t >= p.t0) & (t < p.t0 + 0.4)]
+            assert np.nanmax(np.abs(after - np.nanmedian(steady))) > 0.01
+    assert m["min_step_duration_s"] >= 0.18 - 1e-9 and m["max_step_duration_s"] <= 0.30 + 1e-9
+    # the lateral pushes move the feet sideways: the y footprint shifts with the push direction
+    feet_y = np.asarray(s.feet)[:, [1, 3]].mean(axis=1)
+    y_before, y_after = feet_y[np.searchsorted(t, 1.9)], feet_y[np.searchsorted(t, 2.6)]
+    assert y_after - y_before > 0.02  # pushed to +y (left) at 2 s
+    plot_fig4(sc, s, tmp_path / "fig4.png")
+    assert (tmp_path / "fig4.png").stat().st_size > 10_000
+
+
+KNOWN_FALL = pytest.mark.xfail(strict=True, reason="falls today (see the README's known issues)")
+
+
+@pytest.mark.parametrize("terrain,kw", [pytest.param("slats", {"terrain_height": 0.01}, marks=KNOWN_FALL),
+                                        ("soft", {}),
+                                        pytest.param("sliding", {}, marks=KNOWN_FALL)])
+def test_walks_on_irregular_terrain(terrain, kw):
+    sc = Scenario(duration=10.0 if terrain == "slats" else 6.0, commands=[(0.0, 0.3, 0.0, 0.0)], terrain=terrain,
+                  seed=1, **kw)
+    m = metrics(sc, run_inproc(sc))
+    assert not m["fell"], m["max_tilt_deg"]
+    assert m["distance_m"][0] > 0.5
+
+
+@pytest.mark.ros
+def test_graph_stand_walk_stand_damp_on_command(ros_domain, tmp_path):
+    sc = Scenario(duration=5.5, commands=[(0.0, 0.2, 0.0, 0.0), (3.0, 0.0, 0.0, 0.0)], walk_at=1.0, stand_at=3.5,
+                  damp_at=5.0)
+    s = run_graph(sc, log_dir=tmp_path / "logs", wall_timeout=400.0)
+    m = metrics(sc, s)
+    assert not m["fell"]
+    modes = [mode for _t, mode in m["modes"]]
+    # STANDING -> WALKING -> STANDING -> DAMPING, in this order
+    order = [1, 2, 1, 3]
+    it = iter(modes)
+    assert all(any(x == want for x in it) for want in order), m["modes"]
+    assert m["steps"] >= 5
+    assert m["distance_m"][0] > 0.1
