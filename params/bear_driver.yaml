@@ -3,6 +3,7 @@ bruce_bear_driver:
   ros__parameters:
     port: "/dev/ttyUSB0"  # serial device of the RS-485 dongle
     baud: 8000000  # bus baud rate
+    port_wait_s: 10.0  # wait this long for the serial device to appear [s]
     motor_ids: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]  # BEAR ids in joint order (right leg yaw, differential pair, knee, ankle; then left)
     homing_offsets: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # motor position at joint zero [rad], motor order
     torque_constant: 0.35  # iq to output torque [N m/A]

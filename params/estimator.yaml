@@ -1,6 +1,7 @@
 # bruce_estimator: generated from bruce_estimator.config.ESTIMATOR_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_estimator:
   ros__parameters:
+    model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     orientation_gain: 0.5  # accelerometer correction of the attitude [1/s] (time constant of the tilt convergence = 1/gain)
     gyro_bias_gain: 0.05  # integral gain of the gyro-bias estimate [1/s^2]
     accel_gate: 3.0  # skip the attitude correction when |f| differs from g by more than this [m/s^2]

@@ -3,6 +3,7 @@ bruce_sensor_board:
   ros__parameters:
     port: "/dev/ttyACM0"  # serial device of the sensing board (USB CDC)
     baud: 921600  # baud rate (ignored by USB CDC devices)
+    port_wait_s: 10.0  # wait this long for the serial device to appear [s]
     frame_id: "imu_link"  # frame of the published Imu
     read_timeout_s: 0.01  # serial read timeout [s]
     stale_timeout_s: 0.05  # no valid frame for this long -> reported stale [s]

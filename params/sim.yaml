@@ -1,13 +1,13 @@
-# bruce_sim: the MuJoCo robot (bruce_sim/bruce_sim/config.py declares types and ranges).
+# bruce_sim: generated from bruce_sim.config.SIM_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_sim:
   ros__parameters:
     physics_dt: 0.0005  # physics step [s]
     publish_rate_hz: 1000.0  # sensor publish / control rate [Hz]
     time_mode: "realtime"  # realtime: paced to the wall clock; lockstep: waits for the command of each tick
     lockstep_timeout_s: 0.1  # wall time to wait for a tick's command before advancing anyway (counted)
-    wait_for_first_command: true  # hold time at 0 until the first valid command arrives (robot on its stand)
+    wait_for_first_command: true  # hold time at 0 (robot in its start pose, sensors published) until the first valid command arrives, like a robot on its stand
     real_time_factor: 1.0  # target sim/wall ratio in realtime mode
-    settle_time_s: 1.0  # after a reset, settle this long under a joint PD hold, then restart time at 0
+    settle_time_s: 1.0  # after a reset, simulate this long with the joints PD-held at the stand pose, then restart time at 0: the run starts from a settled stance
     settle_kp: 60.0  # joint stiffness of the settling hold [N m/rad]
     settle_kd: 3.0  # joint damping of the settling hold [N m s/rad]
     command_timeout_s: 0.02  # no fresh command for this long -> damping [s]
@@ -15,6 +15,7 @@ bruce_sim:
     kp_max: 500.0  # largest accepted joint kp [N m/rad]
     kd_max: 20.0  # largest accepted joint kd [N m s/rad]
     joint_damping: 0.0  # viscous friction in every leg joint [N m s/rad]
+    model_file: ""  # MJCF of the simulated ("true") robot ('' = the nominal model; e.g. the perturbed robot `bruce sysid run` writes)
     mass_scale: 1.0  # scales every link mass and inertia of the simulated robot (the controllers' model stays nominal)
     terrain: "flat"  # scene variant
     terrain_height: 0.01  # slat height [m]

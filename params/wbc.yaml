@@ -32,6 +32,7 @@ bruce_wbc:
     swing_apex_time: 0.09  # time of the swing apex after lift-off [s]
     swing_landing_offset: -0.002  # landing target relative to the stance foot height [m]
     swing_late_descent_speed: 0.2  # descent speed when contact is late [m/s]
+    model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     lipm_feedforward: 1.0  # walking: feed-forward horizontal CoM acceleration k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]
     tick_deadline_us: 1000.0  # a control tick longer than this counts as a deadline miss (1 kHz control) [us]

@@ -153,15 +153,21 @@ def test_bad_parameter_is_a_startup_error_naming_the_key(ros_domain):
     assert "bruce_sim.terrain" in out.stderr and "lava" in out.stderr
 
 
-def test_main_job_stands_walks_and_stops_on_the_full_graph(ros_domain, tmp_path):
-    """The README's first command runs `bruce demo`: stand, walk 4 s at 0.2 m/s, stand, clean shutdown."""
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--log-dir", str(tmp_path)],
-                         capture_output=True, text=True, timeout=600, cwd=ROOT)
+def test_main_job_tour_with_pushes_on_the_full_graph(ros_domain, tmp_path):
+    """The README's first command runs `bruce demo`: the scripted tour with the paper's four
+    pushes on the full graph, recorded; summary, metrics, plot and bag at the end."""
+    import json
+
+    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--out", str(tmp_path), "--no-video"],
+                         capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    assert "upright: yes, estimate valid: yes, controller: standing" in out.stdout
-    walked = float(out.stdout.split("walked ")[1].split(" m")[0])
-    assert walked > 0.4  # commanded 0.8 m
-    assert "stopped {'wbc': 0, 'planner': 0, 'estimator': 0, 'sim': 0}" in out.stdout
+    assert "bruce demo summary:" in out.stdout and "upright" in out.stdout
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert not m["fell"] and m["steps"] > 40 and m["distance_m"][0] > 1.5
+    assert [mode for _t, mode in m["modes"]][-1] == 1  # standing again at the end
+    assert (tmp_path / "fig4.png").stat().st_size > 10_000
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
+    assert next((tmp_path / "bag").glob("*.mcap")).stat().st_size > 1e5
 
 
 def _stand_for_10_s(rclpy_node, node_process, mode):

@@ -13,6 +13,7 @@ _LIMITS_MAX = [math.pi / 2, 2.50, math.pi / 4, 0.0, 1.50] * 2
 DRIVER_PARAMS = (
     Param("port", "str", "/dev/ttyUSB0", "serial device of the RS-485 dongle"),
     Param("baud", "int", 8000000, "bus baud rate", min=9600, max=12000000),
+    Param("port_wait_s", "float", 10.0, "wait this long for the serial device to appear [s]", min=0.0, max=600.0),
     Param("motor_ids", "int_array", list(range(1, 11)), "BEAR ids in joint order (right leg yaw, differential "
           "pair, knee, ankle; then left)", length=10, min=0, max=253),
     Param("homing_offsets", "float_array", [0.0] * 10, "motor position at joint zero [rad], motor order",
@@ -50,6 +51,7 @@ DRIVER_PARAMS = (
 SENSOR_PARAMS = (
     Param("port", "str", "/dev/ttyACM0", "serial device of the sensing board (USB CDC)"),
     Param("baud", "int", 921600, "baud rate (ignored by USB CDC devices)", min=9600, max=12000000),
+    Param("port_wait_s", "float", 10.0, "wait this long for the serial device to appear [s]", min=0.0, max=600.0),
     Param("frame_id", "str", "imu_link", "frame of the published Imu"),
     Param("read_timeout_s", "float", 0.01, "serial read timeout [s]", min=0.0001, max=1.0),
     Param("stale_timeout_s", "float", 0.05, "no valid frame for this long -> reported stale [s]", min=0.001,

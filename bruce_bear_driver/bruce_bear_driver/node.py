@@ -26,9 +26,16 @@ from .driver import BearDriver
 from .protocol import BearBus, error_text, wire_time_s
 
 
-def open_port(port: str, baud: int, read_timeout: float):
+def open_port(port: str, baud: int, read_timeout: float, wait_s: float = 0.0):
+    """Open the serial device, waiting up to ``wait_s`` for it to appear (USB re-enumeration,
+    a fake robot still starting)."""
+    import os
+
     import serial
 
+    t_end = time.monotonic() + wait_s
+    while not os.path.exists(port) and time.monotonic() < t_end:
+        time.sleep(0.1)
     return serial.Serial(port, baud, timeout=read_timeout, write_timeout=0.01)
 
 
@@ -44,7 +51,7 @@ class BearDriverNode:
         self.node = n = node or Node(NODE_NAME)
         self.log = n.get_logger()
         self.p = p = declare_and_load(n, DRIVER_PARAMS)
-        self.port = open_port(p["port"], p["baud"], min(0.0005, p["bus_timeout_s"]))
+        self.port = open_port(p["port"], p["baud"], min(0.0005, p["bus_timeout_s"]), p["port_wait_s"])
         self.bus = BearBus(self.port, timeout_s=p["bus_timeout_s"], retries=p["bus_retries"])
         self.driver = BearDriver(self.bus, p)
         self.lock = threading.Lock()

@@ -20,7 +20,6 @@ from .fake_bus import SensorFrameParser
 
 class SensorBoardNode:
     def __init__(self, node=None):
-        import serial
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.node import Node
         from sensor_msgs.msg import Imu
@@ -29,7 +28,9 @@ class SensorBoardNode:
 
         self.node = n = node or Node(SENSOR_NODE_NAME)
         self.p = p = declare_and_load(n, SENSOR_PARAMS)
-        self.port = serial.Serial(p["port"], p["baud"], timeout=p["read_timeout_s"])
+        from .node import open_port
+
+        self.port = open_port(p["port"], p["baud"], p["read_timeout_s"], p["port_wait_s"])
         self.parser = SensorFrameParser()
         self.pub_imu = n.create_publisher(Imu, "imu", reliable_qos())
         self.pub_contacts = n.create_publisher(FootContacts, "foot_contacts", reliable_qos())

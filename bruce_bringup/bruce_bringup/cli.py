@@ -2,11 +2,16 @@
 
   bruce demo              the main job: the graph on the MuJoCo robot, with a live summary
   bruce scenario          one scenario (commands, pushes, terrain, ...) -> DIR/metrics.json, DIR/fig4.png
-  bruce launch sim        start the graph (sim, estimator, controller) until Ctrl-C
+  bruce record -o BAG     record topics into a rosbag2-style MCAP bag; bruce play BAG replays it
+  bruce plot BAG --out P  the Fig. 4-style plot from a bag
+  bruce teleop            keyboard teleoperation on /cmd_vel; bruce status: live view of the graph
+  bruce sysid run|fit     system identification (excitation, hung-robot data, eq. 1) -> DIR/sysid.json
+  bruce launch sim|hw|fake-hw   start the graph (sim, estimator, controller) until Ctrl-C
   bruce bench sim         sim benchmarks -> DIR/sim.json
   bruce bench estimator   estimator benchmarks -> DIR/estimator.json
   bruce bench planner     planner benchmarks and the LIPM push table -> DIR/planner.json
   bruce bench wbc         WBC tick per backend while walking -> DIR/wbc.json
+  bruce bench bus         BEAR driver node on the fake robot: cycle time, CPU, wire floor -> DIR/bus.json
 """
 
 from __future__ import annotations
@@ -22,23 +27,110 @@ from bruce_description.rosenv import apply_ros_env_defaults
 from .launcher import Launcher, node_spec
 
 
-def _graph_specs(args, lockstep: bool) -> list:
-    """Controllers first (they are stopped first), the robot (sim) last."""
-    sim_args = ["-p", f"time_mode:={'lockstep' if lockstep else 'realtime'}"]
-    if getattr(args, "viewer", False):
-        sim_args += ["-p", "viewer:=true"]
-    controller = (node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=True)
-                  if getattr(args, "hold", False) else
-                  node_spec("wbc", "bruce_wbc.node", args.params, use_sim_time=True))
-    specs = [controller,
-             node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=True),
-             node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args)]
-    if not getattr(args, "hold", False):
-        specs.insert(1, node_spec("planner", "bruce_planner.node", args.params, use_sim_time=True))
+def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
+    """The graph of a launch profile, controllers first (they are stopped first), the robot's
+    drivers last. sim: the MuJoCo node; hw: the BEAR driver and the sensing board; fake-hw:
+    those two on the MuJoCo fake robot (bruce-fake-robot). Only the drivers differ."""
+    from bruce_description.params import default_params_dir
+
+    from .launcher import NodeSpec
+
+    hw = profile in ("hw", "fake-hw")
+    extra = []
+    if getattr(args, "namespace", None):
+        extra += ["-r", f"__ns:=/{args.namespace.strip('/')}"]
+    for r in getattr(args, "remap", None) or []:
+        extra += ["-r", r]
+    sim_time = not hw
+    hold = getattr(args, "hold", False)
+    controller = (node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=sim_time, ros_args=extra)
+                  if hold else node_spec("wbc", "bruce_wbc.node", args.params, use_sim_time=sim_time,
+                                         ros_args=list(extra)))
+    specs = [controller]
+    if not hold:
+        specs.append(node_spec("planner", "bruce_planner.node", args.params, use_sim_time=sim_time,
+                               ros_args=list(extra)))
+    specs.append(node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=sim_time,
+                           ros_args=list(extra)))
+    if getattr(args, "record", None):
+        specs.insert(0, NodeSpec("record", "bruce_bringup.recorder", argv=["-o", str(args.record)]
+                                 + (["--use-sim-time"] if sim_time else [])))
+    if not hw:
+        sim_args = ["-p", f"time_mode:={'lockstep' if lockstep else 'realtime'}"] + extra
+        if getattr(args, "viewer", False):
+            sim_args += ["-p", "viewer:=true"]
+        specs.append(node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args))
+        return specs
+    bus_args, sensor_args = list(extra), list(extra)
+    if profile == "fake-hw":
+        link = Path(getattr(args, "fake_dir", None) or "/tmp/bruce_fake_robot")
+        bus_args += ["-p", f"port:={link / 'bear'}"]
+        sensor_args += ["-p", f"port:={link / 'sensors'}"]
+    specs.append(node_spec("sensor_board", "bruce_bear_driver.sensor_node", args.params, ros_args=sensor_args))
+    specs.append(node_spec("bear_driver", "bruce_bear_driver.node", args.params, ros_args=bus_args))
+    if profile == "fake-hw":
+        params_dir = Path(args.params) if args.params else default_params_dir()
+        specs.append(NodeSpec("fake_robot", "bruce_bear_driver.fake_robot",
+                              argv=["--link-dir", str(link), "--params", str(params_dir)]))
     return specs
 
 
+# The main job's scripted tour (t_from, v_x, v_y, w_z): the paper's push experiment (0.3 m/s,
+# 12 N x 0.1 s to the left, right, forward and backward at 2, 4, 6, 8 s), then sideways and turning.
+DEMO_TOUR = [(0.0, 0.3, 0.0, 0.0), (9.0, 0.0, 0.1, 0.0), (11.0, 0.0, 0.0, 0.5), (13.0, 0.0, 0.0, 0.0)]
+DEMO_PUSHES_SPEC = [(0.0, 12.0, 2.0, 0.1), (0.0, -12.0, 4.0, 0.1), (12.0, 0.0, 6.0, 0.1), (-12.0, 0.0, 8.0, 0.1)]
+
+
+def _demo_pushes():
+    from .scenario import Push
+
+    return [Push(*p) for p in DEMO_PUSHES_SPEC]
+
+
+def cmd_tour(args) -> int:
+    """The main job: the scripted tour with the paper's pushes on the full graph, recorded."""
+    from . import scenario as scn
+
+    out = Path(args.out)
+    sc = scn.Scenario(duration=15.0, commands=DEMO_TOUR, pushes=_demo_pushes(), walk_at=1.0, stand_at=13.5)
+    bag = out / "bag"
+    if bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+    print("bruce demo: the full graph on the MuJoCo robot (sim in lockstep, estimator, planner, whole-body "
+          "controller, recorder): stand 1 s; walk 0.3 m/s with the paper's four 12 N x 0.1 s pushes at 2, 4, 6, "
+          "8 s; sideways 0.1 m/s; turn 0.5 rad/s; stand. Simulated time; about 2 min of wall time here.", flush=True)
+    m = scn.run(sc, out, mode="graph", params_dir=args.params, quiet=False, record=bag,
+                title="bruce demo: tour with the paper's four pushes (graph, lockstep)")
+    print("bruce demo summary:")
+    print(f"  {'FELL' if m['fell'] else 'upright'}; {m['steps']} steps, step durations "
+          f"{m['min_step_duration_s']:.3f}..{m['max_step_duration_s']:.3f} s; distance ({m['distance_m'][0]:.2f}, "
+          f"{m['distance_m'][1]:.2f}) m; max tilt {m['max_tilt_deg']:.1f} deg; {m['wall_s']:.0f} s wall")
+    for g in m["velocity_segments"]:
+        print(f"  command {tuple(round(v, 2) for v in g['cmd'])} -> measured "
+              f"{tuple(round(v, 3) for v in g['measured'])} (t {g['t0']:.1f}-{g['t1']:.1f} s)")
+    print(f"  estimator vs truth: orientation max {m['est_orientation_err_deg_max']:.2f} deg, velocity RMS "
+          f"{m['est_vel_err_rms_mps']:.3f} m/s; WBC tick p99 {m['wbc_tick_us_p99']:.0f} us, QP failures "
+          f"{m['qp_failures']}; modes {[scn_mode for _t, scn_mode in m['modes']]}")
+    print(f"  files: {out / 'metrics.json'}, {out / 'fig4.png'}, bag {bag}")
+    if not args.no_video:
+        try:
+            from .bagplot import video_from_bag
+
+            print(f"  video: {video_from_bag(bag, out / 'demo.gif')}")
+        except Exception as exc:  # noqa: BLE001 - rendering is optional (no OpenGL platform)
+            print(f"  video: not rendered ({exc})")
+    return 1 if m["fell"] else 0
+
+
 def cmd_demo(args) -> int:
+    if not (args.simple or args.hold):
+        return cmd_tour(args)
+    return cmd_walk_demo(args)
+
+
+def cmd_walk_demo(args) -> int:
     """Stand, walk forward at --vx, stop and stand again, on the full graph; then a summary."""
     import rclpy
     from geometry_msgs.msg import Twist
@@ -160,17 +252,21 @@ def cmd_scenario(args) -> int:
 
 
 def cmd_launch(args) -> int:
-    launcher = Launcher(_graph_specs(args, lockstep=args.lockstep), log_dir=args.log_dir)
+    specs = _graph_specs(args, lockstep=args.lockstep, profile=args.profile)
+    print(f"bruce launch {args.profile}: " + ", ".join(s.name for s in reversed(specs)), flush=True)
+    launcher = Launcher(specs, log_dir=args.log_dir)
     launcher.start()
+    code = 0
     try:
-        dead = launcher.wait()
+        dead = launcher.wait(timeout=args.duration)
         if dead:
             print(f"bruce launch: node(s) {dead} exited; stopping everything safely", file=sys.stderr)
+            code = 1
     except KeyboardInterrupt:
         pass
     finally:
         print(f"bruce launch: stopped {launcher.shutdown()}")
-    return 0
+    return code
 
 
 def cmd_bench(args) -> int:
@@ -190,6 +286,11 @@ def cmd_bench(args) -> int:
 
         bench_wbc.run(Path(args.out), seconds=min(args.seconds, 6.0), params_dir=args.params)
         return 0
+    if args.what == "bus":
+        from . import bench_bus
+
+        bench_bus.run(Path(args.out), seconds=min(args.seconds, 60.0), params_dir=args.params)
+        return 0
     if args.what == "estimator":
         from . import bench_estimator
 
@@ -197,6 +298,38 @@ def cmd_bench(args) -> int:
         return 0
     print(f"bruce bench: unknown benchmark {args.what!r}", file=sys.stderr)
     return 2
+
+
+def _forward(target: str):
+    """A sub-command implemented by a module's own argparse main (its options after the name)."""
+    def run(args) -> int:
+        import importlib
+
+        module, func = target.split(":")
+        return getattr(importlib.import_module(f"bruce_bringup.{module}"), func)(args.rest)
+    return run
+
+
+def cmd_sysid(args) -> int:
+    from bruce_sysid import pipeline
+
+    if args.action == "run":
+        r = pipeline.run(args.out, duration=args.duration, period=args.period, iters=args.iters, seed=args.seed,
+                         lam=args.lam, noise=not args.no_noise)
+        return 0 if r["physically_consistent"] else 1
+    if args.bag is None:
+        print("bruce sysid fit: --bag is required", file=sys.stderr)
+        return 2
+    pipeline.fit(args.bag, args.out, lam=args.lam)
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .bagplot import plot_bag
+
+    s = plot_bag(args.bag, args.out)
+    print(f"bruce plot: {len(s.t)} samples, {len(s.touchdowns)} touchdowns -> {args.out}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -216,6 +349,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
     demo.add_argument("--verbose", action="store_true", help="show the nodes' logs")
     demo.add_argument("--log-dir", type=Path, default=Path("runs/demo"))
+    demo.add_argument("--simple", action="store_true", help="the short stand/walk/stand demo instead of the tour")
+    demo.add_argument("--out", type=Path, default=Path("runs/demo"), help="tour: metrics, plot, bag, video")
+    demo.add_argument("--no-video", action="store_true", help="tour: skip the GIF")
     demo.set_defaults(func=cmd_demo)
 
     sc = sub.add_parser("scenario", help="one scenario -> DIR/metrics.json and DIR/fig4.png")
@@ -243,22 +379,69 @@ def build_parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=cmd_scenario)
 
     launch = sub.add_parser("launch", help="start the graph")
-    launch.add_argument("profile", choices=["sim"])
-    launch.add_argument("--lockstep", action="store_true")
+    launch.add_argument("profile", choices=["sim", "hw", "fake-hw"],
+                        help="sim: MuJoCo node; hw: BEAR driver + sensing board; fake-hw: those on the fake robot")
+    launch.add_argument("--lockstep", action="store_true", help="sim: lockstep instead of real time")
+    launch.add_argument("--realtime", dest="lockstep", action="store_false", help="sim: real time (default)")
+    launch.add_argument("--record", type=Path, default=None, help="record every topic to this MCAP bag directory")
+    launch.add_argument("--namespace", default=None, help="push every node into this namespace")
+    launch.add_argument("--remap", action="append", default=[], metavar="FROM:=TO", help="remap on every node")
+    launch.add_argument("--fake-dir", type=Path, default=None, help="fake-hw: where the fake robot links its ports")
+    launch.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
     launch.add_argument("--viewer", action="store_true")
     launch.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
     launch.add_argument("--log-dir", type=Path, default=None)
     launch.set_defaults(func=cmd_launch)
 
+    for name, module, help_ in (("record", "recorder:record_main", "record topics into an MCAP bag (rosbag2 layout)"),
+                                ("play", "recorder:play_main", "replay a bag at its recorded timing"),
+                                ("teleop", "teleop:main", "keyboard teleoperation on /cmd_vel"),
+                                ("status", "status:main", "one-screen live view of the graph")):
+        sp = sub.add_parser(name, help=help_, add_help=False)
+        sp.add_argument("rest", nargs=argparse.REMAINDER)
+        sp.set_defaults(func=_forward(module))
+    sy = sub.add_parser("sysid", help="identify the legs' mass-inertial parameters (paper eq. 1)")
+    sy.add_argument("action", choices=["run", "fit"], help="run: excitation + hung sim + identify; fit: from a bag")
+    sy.add_argument("--out", type=Path, required=True)
+    sy.add_argument("--bag", type=Path, default=None, help="fit: bag of the hung robot (/joint_states)")
+    sy.add_argument("--duration", type=float, default=30.0, help="run: excitation recording length [s]")
+    sy.add_argument("--period", type=float, default=4.0, help="run: Fourier period [s]")
+    sy.add_argument("--iters", type=int, default=25, help="run: excitation optimiser iterations")
+    sy.add_argument("--lam", type=float, default=1e-4, help="weight of the log-det regulariser")
+    sy.add_argument("--seed", type=int, default=0)
+    sy.add_argument("--no-noise", action="store_true")
+    sy.set_defaults(func=cmd_sysid)
+
+    plot = sub.add_parser("plot", help="the Fig. 4-style plot from a bag")
+    plot.add_argument("bag", type=Path)
+    plot.add_argument("--out", type=Path, required=True)
+    plot.set_defaults(func=cmd_plot)
+
     bench = sub.add_parser("bench", help="benchmarks with JSON output")
-    bench.add_argument("what", choices=["sim", "estimator", "planner", "wbc"])
+    bench.add_argument("what", choices=["sim", "estimator", "planner", "wbc", "bus"])
     bench.add_argument("--out", type=Path, required=True)
     bench.add_argument("--seconds", type=float, default=20.0)
     bench.set_defaults(func=cmd_bench)
     return parser
 
 
+FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "teleop": "teleop:main",
+             "status": "status:main"}
+
+
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # record/play/teleop/status own their options: hand them everything after their name
+    i = 0
+    while i < len(argv) and argv[i].startswith("-"):
+        i += 1 if "=" in argv[i] or argv[i] in ("-h", "--help") else 2
+    if i < len(argv) and argv[i] in FORWARDED:
+        args = build_parser().parse_args(argv[:i] + [argv[i]])
+        args.rest = argv[i + 1:]
+        apply_ros_env_defaults()
+        if args.domain_id is not None:
+            os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+        return _forward(FORWARDED[argv[i]])(args)
     args = build_parser().parse_args(argv)
     apply_ros_env_defaults()
     if args.domain_id is not None:

@@ -31,8 +31,11 @@ class NodeSpec:
     params_file: Path | None = None
     ros_args: list[str] = field(default_factory=list)  # extra -p / -r arguments
     use_sim_time: bool = False
+    argv: list[str] | None = None  # a plain (non-ROS) process: python -u -m module *argv
 
     def command(self) -> list[str]:
+        if self.argv is not None:
+            return [sys.executable, "-u", "-m", self.module, *self.argv]
         cmd = [sys.executable, "-u", "-m", self.module, "--ros-args"]
         if self.params_file is not None:
             cmd += ["--params-file", str(self.params_file)]
@@ -60,7 +63,8 @@ class Launcher:
     def start(self) -> None:
         if self.log_dir:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-        for i, spec in enumerate(self.specs):
+        # robot side first (the end of the list), controllers last; stopped in the reverse order
+        for i, spec in reversed(list(enumerate(self.specs))):
             proc = subprocess.Popen(spec.command(), env=self.env, stdout=subprocess.PIPE,
                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
                                     bufsize=1, start_new_session=True)

@@ -191,6 +191,10 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
                        ros_args=p("solver", sc.solver)),
              node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=True),
              node_spec("sim", "bruce_sim.node", params_dir, ros_args=sim_args)]
+    if record is not None:
+        from .launcher import NodeSpec
+
+        specs.insert(0, NodeSpec("record", "bruce_bringup.recorder", argv=["-o", str(record), "--quiet"]))
     launcher = Launcher(specs, log_dir=log_dir, quiet=True)
     launcher.start()
     rclpy.init()
@@ -435,7 +439,7 @@ def plot_fig4(sc: Scenario, s: Series, path: Path, title: str = "") -> None:
 
 
 def run(sc: Scenario, out: Path, mode: str = "graph", params_dir: Path | None = None, quiet: bool = False,
-        title: str = "") -> dict:
+        title: str = "", record: Path | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
 
     def progress(t_sim, t_wall):
@@ -445,7 +449,7 @@ def run(sc: Scenario, out: Path, mode: str = "graph", params_dir: Path | None = 
     if mode == "inproc":
         s = run_inproc(sc, params_dir, progress)
     else:
-        s = run_graph(sc, params_dir, progress, log_dir=out / "logs")
+        s = run_graph(sc, params_dir, progress, log_dir=out / "logs", record=record)
     m = metrics(sc, s)
     m["mode"] = mode
     (out / "metrics.json").write_text(json.dumps(m, indent=2, default=float))

@@ -157,6 +157,16 @@ class RobotModel:
 _DEFAULT: RobotModel | None = None
 
 
+def model_from_param(model_file: str) -> RobotModel:
+    """A controller's model: the nominal one ('' ) or another MJCF of the same robot (e.g. the
+    identified model written by `bruce sysid`); the joint order is checked on load."""
+    if not model_file:
+        return default_model()
+    robot = RobotModel(model_file)
+    _ = robot.pin_model  # checks the joint order
+    return robot
+
+
 def default_model() -> RobotModel:
     """The project's robot model (loaded once per process)."""
     global _DEFAULT

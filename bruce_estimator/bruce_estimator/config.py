@@ -5,6 +5,8 @@ from bruce_description.params import Param
 NODE_NAME = "bruce_estimator"
 
 ESTIMATOR_PARAMS = (
+    Param("model_file", "str", "", "MJCF the controller's model is built from ('' = the nominal "
+          "bruce_description model; e.g. the identified model from `bruce sysid`)"),
     Param("orientation_gain", "float", 0.5, "accelerometer correction of the attitude [1/s] "
           "(time constant of the tilt convergence = 1/gain)", min=0.0, max=100.0),
     Param("gyro_bias_gain", "float", 0.05, "integral gain of the gyro-bias estimate [1/s^2]", min=0.0, max=10.0),

@@ -77,7 +77,7 @@ def cross(a, b) -> np.ndarray:
 class ComplementaryEstimator:
     def __init__(self, params: dict, robot: desc.RobotModel | None = None):
         self.p = params
-        self.robot = robot or desc.default_model()
+        self.robot = robot or desc.model_from_param(params.get("model_file", ""))
         self.model = self.robot.pin_model
         self.data = self.model.createData()
         self.point_frames = {s: [self.robot.frame_id(f) for f in desc.CONTACT_FRAMES[s]] for s in SIDES}

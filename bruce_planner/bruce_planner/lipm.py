@@ -22,7 +22,8 @@ class LipmWalker:
         self.omega = math.sqrt(GRAVITY / com_height)
         self.mass = mass
         self.dt = dt
-        self.planner = FootstepPlanner(params)
+        # the ideal LIPM walks exactly the planned velocity: no whole-body velocity calibration
+        self.planner = FootstepPlanner({**params, "vel_scale": [1.0, 1.0, 1.0], "vel_offset": [0.0, 0.0, 0.0]})
         self.t = 0.0
         self.feet = {LEFT: np.array([0.0, params["step_width"] / 2, 0.0]),
                      RIGHT: np.array([0.0, -params["step_width"] / 2, 0.0])}

@@ -27,6 +27,8 @@ SIM_PARAMS = (
     Param("kp_max", "float", 500.0, "largest accepted joint kp [N m/rad]", min=0.0, max=10000.0),
     Param("kd_max", "float", 20.0, "largest accepted joint kd [N m s/rad]", min=0.0, max=1000.0),
     Param("joint_damping", "float", 0.0, "viscous friction in every leg joint [N m s/rad]", min=0.0, max=5.0),
+    Param("model_file", "str", "", "MJCF of the simulated (\"true\") robot ('' = the nominal model; e.g. the "
+          "perturbed robot `bruce sysid run` writes)"),
     Param("mass_scale", "float", 1.0, "scales every link mass and inertia of the simulated robot "
           "(the controllers' model stays nominal)", min=0.2, max=5.0),
     # contact and terrain

@@ -62,7 +62,7 @@ CONTACT_ORDER = (("l", "toe"), ("l", "heel"), ("r", "toe"), ("r", "heel"))
 class SimPhysics:
     def __init__(self, params: dict, robot: desc.RobotModel | None = None):
         self.params = params
-        self.robot = robot or desc.default_model()
+        self.robot = robot or desc.model_from_param(params.get("model_file", ""))
         spec = self.robot.mj_spec()
         spec.option.timestep = params["physics_dt"]
         self.free_bodies = build_scene(spec, params)

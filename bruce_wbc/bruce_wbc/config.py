@@ -47,6 +47,8 @@ WBC_PARAMS = (
           min=-0.05, max=0.05),
     Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late [m/s]", min=0.0, max=2.0),
     # modes and safety
+    Param("model_file", "str", "", "MJCF the controller's model is built from ('' = the nominal "
+          "bruce_description model; e.g. the identified model from `bruce sysid`)"),
     Param("lipm_feedforward", "float", 1.0, "walking: feed-forward horizontal CoM acceleration "
           "k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)", min=0.0, max=2.0),
     Param("heading_error_max", "float", 0.3, "the walking heading reference stays within this of the "

@@ -62,7 +62,7 @@ def _diag3(values) -> np.ndarray:
 class WholeBodyController:
     def __init__(self, params: dict, robot: desc.RobotModel | None = None):
         self.p = params
-        self.robot = robot or desc.default_model()
+        self.robot = robot or desc.model_from_param(params.get("model_file", ""))
         self.model = self.robot.pin_model
         self.data = self.model.createData()
         self.nv = self.model.nv

@@ -1,0 +1,1 @@
+"""System identification of the mass-inertial parameters (paper III.D, eq. 1)."""

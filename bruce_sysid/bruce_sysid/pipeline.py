@@ -1,0 +1,184 @@
+"""`bruce sysid run|fit`: the whole identification pipeline with a report.
+
+  run   optimise an excitation, simulate it on a hung "true" robot (leg links +-10 %),
+        identify, validate on held-out data, write the identified model and the report
+  fit   identify from a recorded bag of the hung real robot (/joint_states: position,
+        velocity, effort) -- the same estimation and outputs
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bruce_description import model as desc
+
+from . import core
+
+
+def write_identified_mjcf(robot: core.HungRobot, psi: np.ndarray, path: Path) -> Path:
+    """The nominal MJCF with every leg link's inertial replaced by the identified one (the torso,
+    fixed during the experiment, keeps its nominal values). bruce_description loads it like the
+    nominal file (RobotModel(path)); the controllers take it through their `model_file` parameter."""
+    import pinocchio as pin
+
+    spec = robot.robot.mj_spec()
+    for i, joint in enumerate(robot.link_names):
+        inertia = pin.Inertia.FromDynamicParameters(psi[10 * i:10 * i + 10])
+        body = spec.body(core.link_body(joint))
+        c = np.asarray(inertia.inertia)  # about the CoM, in the body frame
+        body.explicitinertial = True
+        body.mass = float(inertia.mass)
+        body.ipos = np.asarray(inertia.lever, dtype=float)
+        body.iquat = [1.0, 0.0, 0.0, 0.0]
+        body.fullinertia = [c[0, 0], c[1, 1], c[2, 2], c[0, 1], c[0, 2], c[1, 2]]
+    spec.compile()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(spec.to_xml())
+    return path
+
+
+def write_true_mjcf(robot: core.HungRobot, scales: dict, path: Path) -> Path:
+    """The simulated "true" robot: the nominal MJCF with each listed link's mass and inertia
+    scaled (CoM kept). The sim node takes it through its `model_file` parameter."""
+    spec = robot.robot.mj_spec()
+    for name, k in scales.items():
+        body = spec.body(name)
+        body.mass = body.mass * k
+        full = np.asarray(body.fullinertia, dtype=float)
+        if np.all(np.isfinite(full)):
+            body.fullinertia = full * k
+        else:
+            body.inertia = np.asarray(body.inertia) * k
+    spec.compile()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(spec.to_xml())
+    return path
+
+
+def recording_from_bag(bag: Path) -> core.Recording:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag = Path(bag)
+    path = bag if bag.suffix == ".mcap" else sorted(bag.glob("*.mcap"))[0]
+    t, q, dq, tau = [], [], [], []
+    index = None
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _s, _c, _m, msg in reader.iter_decoded_messages(topics=["/joint_states"], log_time_order=True):
+            if index is None:
+                index = [list(msg.name).index(n) for n in desc.JOINT_NAMES]
+            t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            q.append(np.asarray(msg.position)[index])
+            dq.append(np.asarray(msg.velocity)[index] if len(msg.velocity) else np.zeros(desc.N_JOINTS))
+            tau.append(np.asarray(msg.effort)[index])
+    if len(t) < 100:
+        raise ValueError(f"{bag}: fewer than 100 /joint_states messages")
+    return core.Recording(np.asarray(t), np.asarray(q), np.asarray(tau), np.asarray(dq), {"source": str(bag)})
+
+
+def evaluate(robot, recording: core.Recording, lam: float, truth: np.ndarray | None, solver: str) -> dict:
+    t, q, dq, ddq, tau = core.prepare(recording)
+    n = len(t)
+    tr, te = slice(0, int(n * 2 / 3)), slice(int(n * 2 / 3), n)
+    t0 = time.perf_counter()
+    ident = core.identify(robot, q[tr], dq[tr], ddq[tr], tau[tr], lam=lam, solver=solver)
+    solve_s = time.perf_counter() - t0
+
+    def rmse(psi, damp=None):
+        e = core.predict(robot, psi, q[te], dq[te], ddq[te], damp) - tau[te]
+        return float(np.sqrt(np.mean(e ** 2)))
+
+    basis = core.identifiable_basis(robot.stacked(q[tr], dq[tr], ddq[tr]))[0]
+    out = {"samples_train": int(tr.stop), "samples_test": int(n - tr.stop), "solve_s": round(solve_s, 2),
+           "rank": ident.rank, "n_params": int(10 * robot.n), "condition_identifiable": ident.condition,
+           "solver": ident.solver, "status": ident.status, "min_pseudo_inertia_eig": ident.min_pseudo_inertia_eig,
+           "physically_consistent": bool(ident.min_pseudo_inertia_eig > 0.0),
+           "heldout_rmse_nominal": rmse(robot.psi0), "heldout_rmse_identified": rmse(ident.psi, ident.damping),
+           "damping_identified": ident.damping.tolist()}
+    links = []
+    for i, name in enumerate(robot.link_names):
+        row = {"link": core.link_body(name), "mass_nominal": float(robot.psi0[10 * i]),
+               "mass_identified": float(ident.psi[10 * i]),
+               "com_identified": (ident.psi[10 * i + 1:10 * i + 4] / ident.psi[10 * i]).tolist()}
+        if truth is not None:
+            row["mass_true"] = float(truth[10 * i])
+        links.append(row)
+    out["links"] = links
+    if truth is not None:
+        out["heldout_rmse_true"] = rmse(truth)
+        out["param_error_identifiable_nominal"] = float(np.linalg.norm(basis.T @ (robot.psi0 - truth)))
+        out["param_error_identifiable_identified"] = float(np.linalg.norm(basis.T @ (ident.psi - truth)))
+        out["mass_error_sum_nominal"] = float(np.abs(robot.psi0[0::10] - truth[0::10]).sum())
+        out["mass_error_sum_identified"] = float(np.abs(ident.psi[0::10] - truth[0::10]).sum())
+    return out, ident
+
+
+def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: int = 5, iters: int = 25,
+        seed: int = 0, lam: float = 1e-4, solver: str = "CLARABEL", noise: bool = True, quiet: bool = False) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    say = (lambda *a: None) if quiet else (lambda *a: print("bruce sysid:", *a, flush=True))  # noqa: E731
+    t_all = time.perf_counter()
+    robot = core.HungRobot()
+    lim = core.ExcitationLimits(core.DEFAULT_AMPLITUDE)
+    rnd = core.random_excitation(robot, lim, period, harmonics, np.random.default_rng(seed + 1))
+    tt = np.linspace(0.0, period, 200, endpoint=False)
+    basis, _s = core.identifiable_basis(robot.stacked(*rnd.evaluate(tt)))
+    cond_random = core.excitation_condition(robot, rnd, basis)
+    say(f"identifiable parameter combinations: {basis.shape[1]} of {10 * robot.n}; random excitation "
+        f"condition number {cond_random:.0f}; optimising ({iters} iterations)")
+    t0 = time.perf_counter()
+    exc = core.optimise_excitation(robot, lim, basis, period, harmonics, seed, iters,
+                                   progress=None if quiet else (lambda i, c: print(f"  iteration {i}: "
+                                                                                   f"condition {c:.1f}", flush=True)))
+    opt_s = time.perf_counter() - t0
+    cond_opt = core.excitation_condition(robot, exc, basis)
+    scales = core.true_robot_scales(seed)
+    truth = core.true_psi(robot, scales)
+    say(f"optimised condition number {cond_opt:.1f} ({opt_s:.0f} s); simulating {duration:.0f} s on the hung "
+        f"true robot (leg links x {sorted(set(round(v, 2) for v in scales.values()))})")
+    t0 = time.perf_counter()
+    rec = core.simulate_hung(exc, duration, scales, noise=noise, seed=seed, robot=robot)
+    sim_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    report, ident = evaluate(robot, rec, lam, truth, solver)
+    fit_s = time.perf_counter() - t0
+    model_path = write_identified_mjcf(robot, ident.psi, out_dir / "bruce_identified.xml")
+    true_path = write_true_mjcf(robot, scales, out_dir / "bruce_true.xml")
+    report.update({
+        "excitation": {"period_s": period, "harmonics": harmonics, "condition_random": cond_random,
+                       "condition_optimised": cond_opt, "coefficients": exc.vector().tolist()},
+        "true_scales": scales, "lambda": lam, "noise": noise, "duration_s": duration,
+        "timing_s": {"optimise": round(opt_s, 1), "simulate": round(sim_s, 1), "prepare_and_identify": round(fit_s, 1),
+                     "total": round(time.perf_counter() - t_all, 1)},
+        "model_file": str(model_path), "true_model_file": str(true_path),
+        "not_identifiable_here": "the torso (fixed in the hung experiment): its +20 % needs a floating-base "
+                                 "experiment",
+    })
+    (out_dir / "sysid.json").write_text(json.dumps(report, indent=2))
+    say(f"held-out torque RMSE: nominal {report['heldout_rmse_nominal']:.4f}, identified "
+        f"{report['heldout_rmse_identified']:.4f}, true model (noise floor) {report['heldout_rmse_true']:.4f} N m; "
+        f"identifiable-parameter error {report['param_error_identifiable_nominal']:.4f} -> "
+        f"{report['param_error_identifiable_identified']:.4f}; all links physically consistent: "
+        f"{report['physically_consistent']}; pipeline {report['timing_s']['total']:.0f} s -> {out_dir / 'sysid.json'}, "
+        f"{model_path}")
+    return report
+
+
+def fit(bag: Path, out_dir: Path, lam: float = 1e-4, solver: str = "CLARABEL") -> dict:
+    robot = core.HungRobot()
+    report, ident = evaluate(robot, recording_from_bag(bag), lam, None, solver)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report["model_file"] = str(write_identified_mjcf(robot, ident.psi, out_dir / "bruce_identified.xml"))
+    (out_dir / "sysid.json").write_text(json.dumps(report, indent=2))
+    print(f"bruce sysid fit: held-out RMSE nominal {report['heldout_rmse_nominal']:.4f}, identified "
+          f"{report['heldout_rmse_identified']:.4f} N m -> {out_dir / 'sysid.json'}")
+    return report

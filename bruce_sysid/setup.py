@@ -1,0 +1,22 @@
+from setuptools import find_packages, setup
+
+package_name = "bruce_sysid"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="BRUCE walking stack developers",
+    description="System identification of BRUCE mass-inertial parameters: excitation, regressor, physically consistent estimation.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+    },
+)
