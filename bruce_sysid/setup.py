@@ -13,7 +13,7 @@ setup(
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="BRUCE walking stack developers",
-    description="System identification of BRUCE mass-inertial parameters: excitation, regressor, physically consistent estimation.",
+    description="System identification of BRUCE mass-inertial parameters (excitation, regressor, estimation).",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
