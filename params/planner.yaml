@@ -13,8 +13,8 @@ bruce_planner:
     step_length_max: 0.2  # reachability: |l_x| in the step frame [m]
     step_width_min: 0.05  # reachability: inner lateral bound (legs never cross) [m]
     step_width_max: 0.25  # reachability: outer lateral bound [m]
-    t_min_contact: 0.1  # a touchdown is accepted only after this much of the step [s]
-    early_contact_window: 0.03  # ... and only this close to the planned end [s]
+    t_min_contact: 0.12  # a touchdown is accepted only after this much of the step (after the swing apex, so that blind walking lands on a higher step instead of pushing into it) [s]
+    early_contact_window: 0.12  # ... and only this close to the planned end [s]
     max_overrun: 0.15  # no touchdown this long after the planned end -> fault [s]
     solver: "daqp"  # QP backend
     osqp_eps: 1.0e-06  # OSQP absolute and relative tolerance
@@ -26,7 +26,7 @@ bruce_planner:
     cmd_step_delta_vx: 0.05  # largest change of v_x per step [m/s]
     cmd_step_delta_vy: 0.05  # largest change of v_y per step [m/s]
     cmd_step_delta_wz: 0.2  # largest change of the yaw rate per step [rad/s]
-    vel_scale: [1.85, 1.64, 1.0]  # velocity calibration: planned = scale * command + offset, per axis (v_x, v_y, w_z)
-    vel_offset: [-0.28, 0.0, 0.0]  # velocity calibration offset (v_x [m/s], v_y [m/s], w_z [rad/s]); measured with `bruce calibrate`
+    vel_scale: [2.05, 2.1, 1.0]  # velocity calibration: planned = scale * command + offset, per axis (v_x, v_y, w_z)
+    vel_offset: [-0.3, 0.0, 0.0]  # velocity calibration offset (v_x [m/s], v_y [m/s], w_z [rad/s]); `bruce calibrate` measures both
     replan_rate_hz: 500.0  # replan rate [Hz]
     state_timeout_s: 0.05  # RobotState older than this -> no new plan [s]

@@ -61,7 +61,7 @@ def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
 KNOWN_FALL = pytest.mark.xfail(strict=True, reason="falls today (see the README's known issues)")
 
 
-@pytest.mark.parametrize("terrain,kw", [pytest.param("slats", {"terrain_height": 0.01}, marks=KNOWN_FALL),
+@pytest.mark.parametrize("terrain,kw", [("slats", {"terrain_height": 0.01}),
                                         ("soft", {}),
                                         pytest.param("sliding", {}, marks=KNOWN_FALL)])
 def test_walks_on_irregular_terrain(terrain, kw):
@@ -73,6 +73,7 @@ def test_walks_on_irregular_terrain(terrain, kw):
 
 
 @pytest.mark.ros
+@pytest.mark.timeout(600)
 def test_graph_stand_walk_stand_damp_on_command(ros_domain, tmp_path):
     sc = Scenario(duration=5.5, commands=[(0.0, 0.2, 0.0, 0.0), (3.0, 0.0, 0.0, 0.0)], walk_at=1.0, stand_at=3.5,
                   damp_at=5.0)
@@ -86,3 +87,16 @@ def test_graph_stand_walk_stand_damp_on_command(ros_domain, tmp_path):
     assert all(any(x == want for x in it) for want in order), m["modes"]
     assert m["steps"] >= 5
     assert m["distance_m"][0] > 0.1
+
+
+@pytest.mark.slow
+def test_velocity_calibration_in_the_params_is_current():
+    """`bruce calibrate` re-measured: the calibration in params/planner.yaml is within 15 %."""
+    from bruce_bringup.calibrate import measure
+    from bruce_description.params import load_node_params
+    from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
+
+    p = load_node_params(NODE_NAME, PLANNER_PARAMS)
+    res = measure(progress=lambda *_: None)
+    assert np.allclose(res["vel_scale"], p["vel_scale"], rtol=0.15), res
+    assert np.allclose(res["vel_offset"], p["vel_offset"], atol=0.05), res

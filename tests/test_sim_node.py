@@ -153,6 +153,7 @@ def test_bad_parameter_is_a_startup_error_naming_the_key(ros_domain):
     assert "bruce_sim.terrain" in out.stderr and "lava" in out.stderr
 
 
+@pytest.mark.timeout(900)
 def test_main_job_tour_with_pushes_on_the_full_graph(ros_domain, tmp_path):
     """The README's first command runs `bruce demo`: the scripted tour with the paper's four
     pushes on the full graph, recorded; summary, metrics, plot and bag at the end."""

@@ -1,6 +1,10 @@
 """bruce_wbc as a process on the sim graph: IDLE -> STANDING, stands, DAMPING on request, FAULT on a dead estimator."""
 
+import time
+
 import pytest
+
+from bruce_description.ros_runtime import reliable_qos
 
 from .conftest import PARAMS, spin_until
 
@@ -44,3 +48,37 @@ def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_proces
     est.stop()
     assert spin_until(node, lambda: status[-1].mode == 5, 30.0), status[-1].reason
     assert "stale" in status[-1].reason
+
+
+def test_wbc_node_sends_damping_as_its_last_command_on_ctrl_c(rclpy_node, node_process):
+    """Ordered shutdown: the controller's last /joint_commands is damping (before drivers stop)."""
+    from bruce_description import model as desc
+    from bruce_msgs.msg import JointCommand, RobotState
+
+    node = rclpy_node
+    robot = desc.default_model()
+    qpos = robot.stand_qpos
+    cmds = []
+    node.create_subscription(JointCommand, "joint_commands", lambda m: cmds.append(m.mode), reliable_qos())
+    pub = node.create_publisher(RobotState, "robot_state", reliable_qos())
+    wbc = node_process("bruce_wbc.node", PARAMS / "wbc.yaml")
+    st = RobotState(valid=True, joint_name=list(desc.JOINT_NAMES), q=qpos[7:17].tolist(), dq=[0.0] * 10,
+                    left_contact=True, right_contact=True, omega=5.2)
+    st.base_pose.position.z = float(qpos[2])
+    st.base_pose.orientation.w, st.base_pose.orientation.x = float(qpos[3]), float(qpos[4])
+    st.base_pose.orientation.y, st.base_pose.orientation.z = float(qpos[5]), float(qpos[6])
+    st.com_position.z = 0.4
+
+    def feed():
+        st.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(st)
+        return len(cmds) > 20 and cmds[-1] == JointCommand.MODE_DIRECT_FORCE
+
+    t_end = time.monotonic() + 60.0
+    while not feed() and time.monotonic() < t_end:
+        spin_until(node, lambda: False, 0.002)
+    assert cmds and cmds[-1] == JointCommand.MODE_DIRECT_FORCE  # controlling (IDLE hold or STANDING)
+    code, out = wbc.stop()
+    assert code == 0, out
+    spin_until(node, lambda: False, 0.5)
+    assert cmds[-1] == JointCommand.MODE_DAMPING

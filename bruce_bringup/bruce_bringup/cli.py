@@ -5,12 +5,15 @@
   bruce record -o BAG     record topics into a rosbag2-style MCAP bag; bruce play BAG replays it
   bruce plot BAG --out P  the Fig. 4-style plot from a bag
   bruce teleop            keyboard teleoperation on /cmd_vel; bruce status: live view of the graph
+  bruce calibrate         measure the planner's velocity calibration (vel_scale, vel_offset)
   bruce sysid run|fit     system identification (excitation, hung-robot data, eq. 1) -> DIR/sysid.json
   bruce launch sim|hw|fake-hw   start the graph (sim, estimator, controller) until Ctrl-C
   bruce bench sim         sim benchmarks -> DIR/sim.json
   bruce bench estimator   estimator benchmarks -> DIR/estimator.json
   bruce bench planner     planner benchmarks and the LIPM push table -> DIR/planner.json
   bruce bench wbc         WBC tick per backend while walking -> DIR/wbc.json
+  bruce bench robustness  push impulses vs the LIPM bound, slats, speeds, mass -> DIR/robustness.json
+  bruce bench perf        the graph walking: tick times, control rate, latency, misses -> DIR/perf.json
   bruce bench bus         BEAR driver node on the fake robot: cycle time, CPU, wire floor -> DIR/bus.json
 """
 
@@ -237,7 +240,7 @@ def cmd_scenario(args) -> int:
                       stand_at=args.stand_at, damp_at=args.damp_at, terrain=args.terrain,
                       terrain_height=args.terrain_height, slope_deg=args.slope, friction=args.friction,
                       mass_scale=args.mass_scale, sensor_noise=args.sensor_noise == "on", solver=args.solver,
-                      seed=args.seed)
+                      seed=args.seed, sim_model_file=args.sim_model or "", model_file=args.model or "")
     mode = "inproc" if args.inproc else "graph"
     print(f"bruce scenario ({mode}): {args.duration:.1f} s, cmd {args.cmd}, {len(sc.pushes)} push(es), terrain "
           f"{sc.terrain}, mass scale {sc.mass_scale}, noise {args.sensor_noise}, solver {sc.solver}", flush=True)
@@ -286,6 +289,17 @@ def cmd_bench(args) -> int:
 
         bench_wbc.run(Path(args.out), seconds=min(args.seconds, 6.0), params_dir=args.params)
         return 0
+    if args.what == "perf":
+        from . import bench_perf
+
+        bench_perf.run(Path(args.out), seconds=min(args.seconds, 600.0), params_dir=args.params)
+        return 0
+    if args.what == "robustness":
+        from . import bench_robustness
+
+        phases = tuple(float(x) for x in args.phases.split(","))
+        bench_robustness.run(Path(args.out), directions=args.directions, phases=phases, iters=args.iters)
+        return 0
     if args.what == "bus":
         from . import bench_bus
 
@@ -315,12 +329,19 @@ def cmd_sysid(args) -> int:
 
     if args.action == "run":
         r = pipeline.run(args.out, duration=args.duration, period=args.period, iters=args.iters, seed=args.seed,
-                         lam=args.lam, noise=not args.no_noise)
+                         lam=args.lam, noise=not args.no_noise, walk=args.walk)
         return 0 if r["physically_consistent"] else 1
     if args.bag is None:
         print("bruce sysid fit: --bag is required", file=sys.stderr)
         return 2
     pipeline.fit(args.bag, args.out, lam=args.lam)
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    from . import calibrate
+
+    calibrate.run(args.out)
     return 0
 
 
@@ -374,6 +395,8 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--sensor-noise", choices=["on", "off"], default="off")
     sc.add_argument("--solver", choices=["daqp", "osqp"], default="daqp")
     sc.add_argument("--seed", type=int, default=0)
+    sc.add_argument("--sim-model", default=None, help="MJCF of the simulated (true) robot, e.g. bruce sysid's")
+    sc.add_argument("--model", default=None, help="MJCF of the controllers' model, e.g. the identified one")
     sc.add_argument("--title", default="")
     sc.add_argument("--out", type=Path, required=True)
     sc.set_defaults(func=cmd_scenario)
@@ -410,7 +433,12 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--lam", type=float, default=1e-4, help="weight of the log-det regulariser")
     sy.add_argument("--seed", type=int, default=0)
     sy.add_argument("--no-noise", action="store_true")
+    sy.add_argument("--walk", action="store_true", help="run: also walk the true robot with both models")
     sy.set_defaults(func=cmd_sysid)
+
+    cal = sub.add_parser("calibrate", help="measure the planner's velocity calibration (in-process)")
+    cal.add_argument("--out", type=Path, default=None)
+    cal.set_defaults(func=cmd_calibrate)
 
     plot = sub.add_parser("plot", help="the Fig. 4-style plot from a bag")
     plot.add_argument("bag", type=Path)
@@ -418,7 +446,10 @@ def build_parser() -> argparse.ArgumentParser:
     plot.set_defaults(func=cmd_plot)
 
     bench = sub.add_parser("bench", help="benchmarks with JSON output")
-    bench.add_argument("what", choices=["sim", "estimator", "planner", "wbc", "bus"])
+    bench.add_argument("what", choices=["sim", "estimator", "planner", "wbc", "bus", "robustness", "perf"])
+    bench.add_argument("--directions", type=int, default=8, help="robustness: push directions")
+    bench.add_argument("--phases", default="0.0,0.2,0.4,0.6,0.8", help="robustness: gait phases (fractions of T_nom)")
+    bench.add_argument("--iters", type=int, default=5, help="robustness: bisection iterations")
     bench.add_argument("--out", type=Path, required=True)
     bench.add_argument("--seconds", type=float, default=20.0)
     bench.set_defaults(func=cmd_bench)

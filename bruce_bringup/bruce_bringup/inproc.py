@@ -49,7 +49,8 @@ class RunLog:
 
 class InprocRunner:
     def __init__(self, params_dir: Path | None = None, sim_overrides: dict | None = None,
-                 planner_overrides: dict | None = None, wbc_overrides: dict | None = None):
+                 planner_overrides: dict | None = None, wbc_overrides: dict | None = None,
+                 estimator_overrides: dict | None = None):
         from bruce_estimator.config import ESTIMATOR_PARAMS
         from bruce_estimator.config import NODE_NAME as EST
         from bruce_estimator.core import ComplementaryEstimator
@@ -68,7 +69,8 @@ class InprocRunner:
         d = Path(params_dir) if params_dir else None
         path = (lambda n: d / f"{n}.yaml") if d else (lambda n: None)  # noqa: E731
         self.sim = SimPhysics(load_node_params(SIM, SIM_PARAMS, path("sim"), sim_overrides))
-        self.est = ComplementaryEstimator(load_node_params(EST, ESTIMATOR_PARAMS, path("estimator")))
+        self.est = ComplementaryEstimator(load_node_params(EST, ESTIMATOR_PARAMS, path("estimator"),
+                                                           estimator_overrides))
         self.est.reset(base_pos=self.sim.ground_truth().base_pos)  # odometry frame = the start pose
         self.wp = load_node_params(WBC, WBC_PARAMS, path("wbc"), wbc_overrides)
         self.wbc = WholeBodyController(self.wp)

@@ -48,6 +48,8 @@ class Scenario:
     sensor_noise: bool = False
     solver: str = "daqp"
     seed: int = 0
+    sim_model_file: str = ""  # the simulated ("true") robot ('' nominal)
+    model_file: str = ""  # the controllers' model (estimator, WBC; '' nominal)
 
     def command_at(self, t: float) -> tuple:
         cmd = (0.0, 0.0, 0.0)
@@ -59,7 +61,7 @@ class Scenario:
     def sim_overrides(self) -> dict:
         return {"terrain": self.terrain, "terrain_height": self.terrain_height, "terrain_seed": self.seed,
                 "slope_deg": self.slope_deg, "friction": self.friction, "mass_scale": self.mass_scale,
-                "sensor_noise": self.sensor_noise, "seed": self.seed}
+                "sensor_noise": self.sensor_noise, "seed": self.seed, "model_file": self.sim_model_file}
 
 
 def parse_cmd(text: str) -> list:
@@ -108,6 +110,7 @@ class Series:
     touchdowns: list = field(default_factory=list)  # (t, duration of the finished step)
     wbc_us: list = field(default_factory=list)  # per-tick (inproc) or published p99s (graph)
     planner_us: list = field(default_factory=list)
+    swing_err: list = field(default_factory=list)  # |ankle reference - ankle| of the swing foot [m] (inproc)
     deadline_misses: int = 0
     qp_failures: int = 0
     modes: list = field(default_factory=list)  # (t, controller mode) at every change
@@ -120,7 +123,8 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
     from .inproc import InprocRunner
 
     runner = InprocRunner(params_dir, sim_overrides=sc.sim_overrides(), planner_overrides={"solver": sc.solver},
-                          wbc_overrides={"solver": sc.solver})
+                          wbc_overrides={"solver": sc.solver, "model_file": sc.model_file},
+                          estimator_overrides={"model_file": sc.model_file})
     for p in sc.pushes:
         runner.schedule_push(p.t0, (p.fx, p.fy, 0.0), p.duration)
     t_wall = time.monotonic()
@@ -155,7 +159,7 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
         src = getattr(lg, name)
         setattr(s, name, [src[i] for i in idx if i < len(src)])
     s.touchdowns = list(lg.touchdowns)
-    s.wbc_us, s.planner_us = list(lg.wbc_us), list(lg.planner_us)
+    s.wbc_us, s.planner_us, s.swing_err = list(lg.wbc_us), list(lg.planner_us), list(lg.swing_err)
     s.deadline_misses = int(sum(1 for u in lg.wbc_us if u > runner.wp["tick_deadline_us"]))
     s.qp_failures = int(sum(1 for st in lg.qp_status if st != 1)) + runner.planner.qp_failures
     s.modes = modes
@@ -185,11 +189,13 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
 
     sim_args = p("time_mode", "lockstep")
     for k, v in sc.sim_overrides().items():
-        sim_args += p(k, v)
-    specs = [node_spec("wbc", "bruce_wbc.node", params_dir, use_sim_time=True, ros_args=p("solver", sc.solver)),
+        if v != "":
+            sim_args += p(k, v)
+    model = p("model_file", sc.model_file) if sc.model_file else []
+    specs = [node_spec("wbc", "bruce_wbc.node", params_dir, use_sim_time=True, ros_args=p("solver", sc.solver) + model),
              node_spec("planner", "bruce_planner.node", params_dir, use_sim_time=True,
                        ros_args=p("solver", sc.solver)),
-             node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=True),
+             node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=True, ros_args=model),
              node_spec("sim", "bruce_sim.node", params_dir, ros_args=sim_args)]
     if record is not None:
         from .launcher import NodeSpec
@@ -387,6 +393,8 @@ def metrics(sc: Scenario, s: Series) -> dict:
         "wbc_tick_us_p99": _p99(s.wbc_us) if len(s.wbc_us) > 50 else (max(s.wbc_us) if s.wbc_us else None),
         "planner_tick_us_p99": _p99(s.planner_us) if s.planner_us else None,
         "deadline_misses": int(s.deadline_misses),
+        "swing_err_mm_p50": float(np.percentile(s.swing_err, 50) * 1e3) if s.swing_err else None,
+        "swing_err_mm_p99": float(np.percentile(s.swing_err, 99) * 1e3) if s.swing_err else None,
         "qp_failures": int(s.qp_failures),
         "est_orientation_err_deg_max": float(max(s.est_ori_err_deg)) if s.est_ori_err_deg else None,
         "est_vel_err_rms_mps": float(np.sqrt(np.mean(np.square(s.est_vel_err)))) if s.est_vel_err else None,

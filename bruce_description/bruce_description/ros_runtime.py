@@ -63,14 +63,19 @@ def shutdown(executor, *nodes) -> None:
     rclpy.try_shutdown()
 
 
-def run_node(node, stop: threading.Event) -> int:
-    """Spin one node until SIGINT/SIGTERM, then shut down in order."""
+def run_node(node, stop: threading.Event, before_shutdown=None) -> int:
+    """Spin one node until SIGINT/SIGTERM, then shut down in order (``before_shutdown`` runs
+    while the node can still publish: a controller's last damping command)."""
     executor = make_executor()
     executor.add_node(node)
     try:
         spin_until_stopped(executor, stop)
     finally:
-        shutdown(executor, node)
+        try:
+            if before_shutdown is not None:
+                before_shutdown()
+        finally:
+            shutdown(executor, node)
     return 0
 
 
@@ -100,7 +105,7 @@ def node_main(factory, node_name: str, argv=None) -> int:
         rclpy.try_shutdown()
         return 3
     try:
-        return run_node(wrapper.node, stop)
+        return run_node(wrapper.node, stop, getattr(wrapper, "on_shutdown", None))
     finally:
         destroy = getattr(wrapper, "destroy", None)
         if destroy is not None:

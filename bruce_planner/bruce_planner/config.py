@@ -20,9 +20,10 @@ PLANNER_PARAMS = (
     Param("step_width_min", "float", 0.05, "reachability: inner lateral bound (legs never cross) [m]",
           min=0.0, max=1.0),
     Param("step_width_max", "float", 0.25, "reachability: outer lateral bound [m]", min=0.0, max=1.0),
-    Param("t_min_contact", "float", 0.10, "a touchdown is accepted only after this much of the step [s]",
+    Param("t_min_contact", "float", 0.12, "a touchdown is accepted only after this much of the step (after "
+          "the swing apex, so that blind walking lands on a higher step instead of pushing into it) [s]",
           min=0.0, max=1.0),
-    Param("early_contact_window", "float", 0.03, "... and only this close to the planned end [s]", min=0.0,
+    Param("early_contact_window", "float", 0.12, "... and only this close to the planned end [s]", min=0.0,
           max=1.0),
     Param("max_overrun", "float", 0.15, "no touchdown this long after the planned end -> fault [s]", min=0.0,
           max=5.0),
@@ -37,10 +38,10 @@ PLANNER_PARAMS = (
     Param("cmd_step_delta_vx", "float", 0.05, "largest change of v_x per step [m/s]", min=0.0, max=2.0),
     Param("cmd_step_delta_vy", "float", 0.05, "largest change of v_y per step [m/s]", min=0.0, max=2.0),
     Param("cmd_step_delta_wz", "float", 0.2, "largest change of the yaw rate per step [rad/s]", min=0.0, max=5.0),
-    Param("vel_scale", "float_array", [1.85, 1.64, 1.0], "velocity calibration: planned = scale * command + "
+    Param("vel_scale", "float_array", [2.05, 2.1, 1.0], "velocity calibration: planned = scale * command + "
           "offset, per axis (v_x, v_y, w_z)", min=0.0, max=3.0, length=3),
-    Param("vel_offset", "float_array", [-0.28, 0.0, 0.0], "velocity calibration offset (v_x [m/s], v_y [m/s], "
-          "w_z [rad/s]); measured with `bruce calibrate`", min=-1.0, max=1.0, length=3),
+    Param("vel_offset", "float_array", [-0.30, 0.0, 0.0], "velocity calibration offset (v_x [m/s], v_y [m/s], "
+          "w_z [rad/s]); `bruce calibrate` measures both", min=-1.0, max=1.0, length=3),
     Param("replan_rate_hz", "float", 500.0, "replan rate [Hz]", min=1.0, max=2000.0),
     Param("state_timeout_s", "float", 0.05, "RobotState older than this -> no new plan [s]", min=0.001,
           max=10.0),

@@ -19,6 +19,9 @@ import math
 import sys
 import threading
 import time
+from collections import deque
+
+import numpy as np
 
 from bruce_description import model as desc
 from bruce_description import ros_runtime
@@ -59,6 +62,7 @@ class SimNode:
         self.lock = threading.Lock()  # guards self.sim between the loop and callbacks
         self.cmd_cond = threading.Condition()
         self.latest_cmd_stamp = -math.inf
+        self.latency = deque(maxlen=5000)  # [s] of sim time, the last commands
         self.stats = {"lockstep_timeouts": 0, "rejected_commands": 0, "accepted_commands": 0,
                       "ticks": 0, "rtf": 0.0}
         self.paused = False
@@ -115,6 +119,7 @@ class SimNode:
         with self.lock:
             self.sim.set_command(cmd)
         self.stats["accepted_commands"] += 1
+        self.latency.append(self.sim.time - stamp)  # sensor stamp -> command arrival, in sim time
         with self.cmd_cond:
             self.latest_cmd_stamp = max(self.latest_cmd_stamp, stamp)
             self.cmd_cond.notify()
@@ -205,6 +210,10 @@ class SimNode:
                 "accepted_commands": str(self.stats["accepted_commands"]),
                 "watchdog_trips": str(self.sim.watchdog.trips),
                 "push_active": str(self.sim.push_active), "paused": str(self.paused)}
+        if self.latency:
+            lat = np.asarray(self.latency) * 1e3
+            vals["command_latency_ms_p50"] = f"{np.percentile(lat, 50):.2f}"
+            vals["command_latency_ms_p99"] = f"{np.percentile(lat, 99):.2f}"
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = to_ros_time(self.sim.time)

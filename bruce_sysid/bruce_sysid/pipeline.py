@@ -121,7 +121,8 @@ def evaluate(robot, recording: core.Recording, lam: float, truth: np.ndarray | N
 
 
 def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: int = 5, iters: int = 25,
-        seed: int = 0, lam: float = 1e-4, solver: str = "CLARABEL", noise: bool = True, quiet: bool = False) -> dict:
+        seed: int = 0, lam: float = 1e-4, solver: str = "CLARABEL", noise: bool = True, quiet: bool = False,
+        walk: bool = False) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     say = (lambda *a: None) if quiet else (lambda *a: print("bruce sysid:", *a, flush=True))  # noqa: E731
@@ -162,6 +163,14 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
         "not_identifiable_here": "the torso (fixed in the hung experiment): its +20 % needs a floating-base "
                                  "experiment",
     })
+    if walk:
+        say("closing the loop: the true robot walking the push scenario, nominal vs identified model")
+        report["walking_comparison"] = compare_walking(true_path, model_path)
+        for k, v in report["walking_comparison"].items():
+            say(f"  {k}: {'FELL' if v['fell'] else 'upright'}, velocity error {v['vel_error_mps']:.3f} m/s, max tilt "
+                f"{v['max_tilt_deg']:.1f} deg, swing error p50 {v['swing_err_mm_p50']:.1f} / p99 "
+                f"{v['swing_err_mm_p99']:.1f} mm")
+        report["timing_s"]["total"] = round(time.perf_counter() - t_all, 1)
     (out_dir / "sysid.json").write_text(json.dumps(report, indent=2))
     say(f"held-out torque RMSE: nominal {report['heldout_rmse_nominal']:.4f}, identified "
         f"{report['heldout_rmse_identified']:.4f}, true model (noise floor) {report['heldout_rmse_true']:.4f} N m; "
@@ -170,6 +179,22 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
         f"{report['physically_consistent']}; pipeline {report['timing_s']['total']:.0f} s -> {out_dir / 'sysid.json'}, "
         f"{model_path}")
     return report
+
+
+def compare_walking(true_model: Path, identified_model: Path, duration: float = 10.0) -> dict:
+    """Closing the loop: the true (perturbed) robot walking the paper's push scenario with the
+    controllers on the nominal model and on the identified one (in-process, sensor noise on)."""
+    from bruce_bringup.cli import _demo_pushes
+    from bruce_bringup.scenario import Scenario, metrics, run_inproc
+
+    out = {}
+    for name, ctrl in (("nominal_model", ""), ("identified_model", str(identified_model))):
+        sc = Scenario(duration=duration, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=_demo_pushes(), sensor_noise=True,
+                      sim_model_file=str(true_model), model_file=ctrl)
+        m = metrics(sc, run_inproc(sc))
+        out[name] = {k: m[k] for k in ("fell", "vel_error_mps", "max_tilt_deg", "swing_err_mm_p50", "swing_err_mm_p99",
+                                       "steps")}
+    return out
 
 
 def fit(bag: Path, out_dir: Path, lam: float = 1e-4, solver: str = "CLARABEL") -> dict:

@@ -192,6 +192,11 @@ class WbcNode:
             c.kp, c.kd = [0.0] * n, [self.p["damping_kd"]] * n
         self.pub_cmd.publish(c)
 
+    def on_shutdown(self) -> None:
+        """Ctrl-C / SIGTERM: the last command is damping (before the drivers are stopped)."""
+        if self.last_stamp is not None:
+            self._command(modes.DAMPING, np.zeros(desc.N_JOINTS))
+
     def _watchdog(self) -> None:
         if self.last_state_wall is None:
             return

@@ -1,0 +1,64 @@
+"""`bruce calibrate`: measure the planner's velocity calibration (vel_scale, vel_offset).
+
+Walks in-process with the calibration switched off (planned = command) at a few commands
+per axis, fits measured = a + b * planned per axis by least squares and prints the
+parameters that invert it: vel_scale = 1 / b, vel_offset = -a / b (put them in
+params/planner.yaml). The whole-body robot does not walk exactly the LIPM's speed (the
+paper needs such an offset too).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+PLANS = {0: [(-0.4, 0.0, 0.0), (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)],
+         1: [(0.0, -0.2, 0.0), (0.0, 0.2, 0.0)],
+         2: [(0.0, 0.0, -0.5), (0.0, 0.0, 0.5)]}
+
+
+def measure(duration: float = 5.0, progress=print) -> dict:
+    import bruce_bringup.inproc as inproc
+
+    from .scenario import Scenario, metrics, run_inproc
+
+    orig = inproc.InprocRunner.__init__
+
+    def uncalibrated(self, *a, **k):  # planned = command
+        k["planner_overrides"] = {**(k.get("planner_overrides") or {}), "vel_scale": [1.0, 1.0, 1.0],
+                                  "vel_offset": [0.0, 0.0, 0.0]}
+        orig(self, *a, **k)
+
+    inproc.InprocRunner.__init__ = uncalibrated
+    try:
+        fits = {}
+        for axis, plans in PLANS.items():
+            xs, ys = [], []
+            for cmd in plans:
+                sc = Scenario(duration=duration, commands=[(0.0, *cmd)])
+                m = metrics(sc, run_inproc(sc))
+                if m["fell"] or m["mean_velocity"] is None:
+                    progress(f"  planned {cmd}: fell, skipped")
+                    continue
+                xs.append(cmd[axis])
+                ys.append(m["mean_velocity"][axis])
+                progress(f"  planned {cmd}: measured {[round(v, 3) for v in m['mean_velocity']]}")
+            b, a = np.polyfit(xs, ys, 1)
+            fits[axis] = {"a": float(a), "b": float(b), "planned": xs, "measured": ys}
+    finally:
+        inproc.InprocRunner.__init__ = orig
+    scale = [round(1.0 / fits[k]["b"], 2) for k in range(3)]
+    offset = [round(-fits[k]["a"] / fits[k]["b"], 3) for k in range(3)]
+    return {"fits": fits, "vel_scale": scale, "vel_offset": offset}
+
+
+def run(out: Path | None = None) -> dict:
+    print("bruce calibrate: walking in-process with the calibration off (planned = command)", flush=True)
+    res = measure()
+    print(f"bruce calibrate: params/planner.yaml: vel_scale: {res['vel_scale']}  vel_offset: {res['vel_offset']}")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "calibration.json").write_text(json.dumps(res, indent=2))
+    return res
