@@ -60,7 +60,12 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     # Stale state: no new plans, and the status says why.
     feeding["on"] = False
     assert spin_until(node, lambda: any("stale" in s.reason for s in status[-3:]), 10.0)
-    n = len(plans)
+    stale = next(s for s in status if "stale" in s.reason)
     spin_until(node, lambda: False, 0.3)
-    assert len(plans) - n <= 2
+
+    def stamp(m):
+        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+    # plans still in flight may arrive late on a loaded machine: count by their own stamps
+    assert sum(1 for p in plans if stamp(p) > stamp(stale) + 0.01) <= 2
     node.destroy_timer(timer)

@@ -57,8 +57,9 @@ def _measure(lockstep: bool, seconds: float, params_dir, log_dir: Path) -> dict:
         t_end = time.monotonic() + 120.0
         while not (status.get("wbc") and status["wbc"].mode == 1) and time.monotonic() < t_end:
             rclpy.spin_once(node, timeout_sec=0.05)
-        if not status.get("wbc") or status["wbc"].mode != 1:
-            raise RuntimeError("the WBC did not reach STANDING")
+        if not status.get("wbc"):
+            raise RuntimeError("no /controller_status from the WBC")
+        reached_standing = status["wbc"].mode == 1
         while not set_mode.service_is_ready():
             rclpy.spin_once(node, timeout_sec=0.05)
         set_mode.call_async(SetMode.Request(mode=2))
@@ -68,13 +69,21 @@ def _measure(lockstep: bool, seconds: float, params_dir, log_dir: Path) -> dict:
         while time.monotonic() - t_walk < 2.0:  # let the gait start before measuring
             pub.publish(cmd)
             rclpy.spin_once(node, timeout_sec=0.02)
+        t_end = time.monotonic() + 30.0
+        while "sim_time" not in sim_vals() and time.monotonic() < t_end:
+            pub.publish(cmd)
+            rclpy.spin_once(node, timeout_sec=0.02)
         v0 = dict(sim_vals())
+        if "sim_time" not in v0:
+            raise RuntimeError("no diagnostics from the sim")
         misses0 = status["wbc"].deadline_misses
+        modes_seen = {int(status["wbc"].mode)}
         t0 = time.monotonic()
         next_print = t0 + 10.0
         while time.monotonic() - t0 < seconds:
             pub.publish(cmd)
             rclpy.spin_once(node, timeout_sec=0.02)
+            modes_seen.add(int(status["wbc"].mode))
             if launcher.dead():
                 raise RuntimeError(f"node(s) {launcher.dead()} exited")
             if time.monotonic() >= next_print:
@@ -103,7 +112,8 @@ def _measure(lockstep: bool, seconds: float, params_dir, log_dir: Path) -> dict:
             "estimator_update_us_p99": float(est.get("update_us_p99", "nan")),
             "sim_watchdog_trips": int(v1.get("watchdog_trips", 0)) - int(v0.get("watchdog_trips", 0)),
             "lockstep_timeouts": int(v1.get("lockstep_timeouts", 0)) - int(v0.get("lockstep_timeouts", 0)),
-            "sim_ticks": int(ticks_sim),
+            "sim_ticks": int(ticks_sim), "reached_standing": reached_standing,
+            "modes_seen": sorted(modes_seen),
         }
     finally:
         node.destroy_node()

@@ -48,7 +48,7 @@ class PlannerNode:
         n = self.node
         self.pub_plan = n.create_publisher(FootstepPlan, "footstep_plan", _qos())
         self.pub_status = n.create_publisher(ControllerStatus, "planner/status", _qos(10))
-        n.create_subscription(RobotState, "robot_state", self._on_state, _qos())
+        n.create_subscription(RobotState, "robot_state", self._on_state, _qos(1))  # the newest state only
         n.create_subscription(Twist, "cmd_vel", self._on_cmd, _qos(10))
         n.create_subscription(ControllerStatus, "controller_status", self._on_controller, _qos(10))
         n.create_service(SetMode, "planner/set_mode", self._on_set_mode)

@@ -51,8 +51,9 @@ class WbcNode:
         n = self.node
         self.pub_cmd = n.create_publisher(JointCommand, "joint_commands", qos())
         self.pub_status = n.create_publisher(ControllerStatus, "controller_status", qos(10))
-        n.create_subscription(RobotState, "robot_state", self._on_state, qos())
-        n.create_subscription(FootstepPlan, "footstep_plan", self._on_plan, qos())
+        # depth 1: a controller acts on the newest state only; a backlog would only add latency
+        n.create_subscription(RobotState, "robot_state", self._on_state, qos(1))
+        n.create_subscription(FootstepPlan, "footstep_plan", self._on_plan, qos())  # every touchdown flag
         n.create_service(SetMode, "controller/set_mode", self._on_set_mode)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         n.create_timer(1.0 / STATUS_RATE_HZ, self._publish_status, clock=steady)
