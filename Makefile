@@ -21,4 +21,7 @@ test-slow: setup
 	@$(ENV) python -m pytest -m "slow or not slow"
 
 bench: setup
-	@$(ENV) bruce bench sim --out bench_out/sim && bruce bench estimator --out bench_out/estimator && bruce bench planner --out bench_out/planner && bruce bench wbc --out bench_out/wbc
+	@$(ENV) bruce bench sim --out bench_out/sim && bruce bench estimator --out bench_out/estimator && \
+		bruce bench planner --out bench_out/planner && bruce bench wbc --out bench_out/wbc && \
+		bruce bench bus --out bench_out/bus && bruce bench perf --out bench_out/perf && \
+		bruce bench robustness --out bench_out/robustness

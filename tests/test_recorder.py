@@ -94,7 +94,9 @@ def test_play_republishes_a_recorded_bag(rclpy_node, tmp_path):
         rec.send_signal(signal.SIGINT)
         rec.communicate(timeout=30)
     got = []
-    rclpy_node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]), reliable_qos())
+    # a deep queue: on a loaded machine the probe may stall for more than 0.1 s (keep-last 100 would drop)
+    rclpy_node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]),
+                                   reliable_qos(5000))
     time.sleep(0.5)
     play = subprocess.Popen([sys.executable, "-c", "from bruce_bringup.recorder import play_main; "
                              f"raise SystemExit(play_main(['{bag}']))"], stdout=subprocess.PIPE, text=True)
