@@ -35,6 +35,19 @@ def test_teleop_keys_follow_teleop_twist_keyboard_and_respect_limits():
     assert st.key("2") == 2 and st.key("1") == 1 and st.key("0") == 3
 
 
+def test_gamepad_axes_map_to_limited_commands():
+    from bruce_bringup.teleop import Gamepad
+
+    pad = Gamepad.__new__(Gamepad)  # no device here: the mapping alone
+    pad.lim, pad.deadzone = Limits(vx=0.5, vx_back=0.3, vy=0.2, wz=1.0), 0.1
+    pad.ranges = {"ABS_X": (0, 255), "ABS_Y": (0, 255), "ABS_RX": (0, 255)}
+    pad.axes = {"ABS_X": pad._norm("ABS_X", 128), "ABS_Y": pad._norm("ABS_Y", 0), "ABS_RX": pad._norm("ABS_RX", 255)}
+    vx, vy, wz = pad.command()
+    assert vx == pytest.approx(0.5) and vy == 0.0 and wz == pytest.approx(-1.0)  # stick up, centre, right
+    pad.axes["ABS_Y"] = pad._norm("ABS_Y", 255)
+    assert pad.command()[0] == pytest.approx(-0.3)  # stick down: the backward limit
+
+
 @pytest.mark.ros
 def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
     from geometry_msgs.msg import Twist
@@ -112,3 +125,18 @@ def test_colcon_build_produces_what_ros2_run_uses(tmp_path):
     where = subprocess.run([sys.executable, "-c", "import bruce_bear_driver; print(bruce_bear_driver.__file__)"],
                            env=env, capture_output=True, text=True, timeout=60)
     assert str(tmp_path) in where.stdout, where.stdout
+
+
+@pytest.mark.ros
+def test_status_shows_the_live_graph(ros_domain, node_process):
+    params = ROOT / "params"
+    node_process("bruce_bringup.hold_node", params / "hold.yaml", "-p", "use_sim_time:=true")
+    node_process("bruce_sim.node", params / "sim.yaml")  # real time: diagnostics every second
+    out = subprocess.run([sys.executable, "-m", "bruce_bringup.status", "--once", "8"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "bruce_sim up" in out.stdout
+    rates = {line.split()[0]: float(line.split()[1]) for line in out.stdout.splitlines()
+             if line.startswith("/joint_states") or line.startswith("/clock")}
+    assert rates["/joint_states"] > 10.0 and rates["/clock"] > 10.0, out.stdout
+    assert "bruce_sim: actuators" in out.stdout

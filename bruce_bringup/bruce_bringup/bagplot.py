@@ -82,8 +82,15 @@ def video_from_bag(bag: Path, out: Path, fps: float = 20.0, terrain_params: dict
 
     bag = Path(bag)
     path = bag if bag.suffix == ".mcap" else sorted(bag.glob("*.mcap"))[0]
+    from bruce_description.params import load_node_params
+    from bruce_sim.config import NODE_NAME as SIM
+    from bruce_sim.config import SIM_PARAMS
+    from bruce_sim.terrain import build_scene
+
     robot = desc.default_model()
-    model = robot.mj_model
+    spec = robot.mj_spec()
+    build_scene(spec, load_node_params(SIM, SIM_PARAMS, None, {"terrain": "flat", **(terrain_params or {})}))
+    model = spec.compile()
     data = mujoco.MjData(model)
     rec = VideoRecorder(model, fps=fps, track_body=model.body(desc.BASE_BODY).id)
     q = None

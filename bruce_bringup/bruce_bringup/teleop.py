@@ -9,7 +9,8 @@
     Ctrl-C     zero command and exit
 
 The speed steps start at half the planner's limits and never exceed them (params/planner.yaml).
-A gamepad (evdev) works with `--gamepad DEVICE` where the evdev package and a device exist.
+A gamepad (evdev) works with `--gamepad DEVICE` where the evdev package and a device exist:
+left stick v_x / v_y, right stick yaw rate, south / east / west buttons WALKING / STANDING / DAMPING.
 """
 
 from __future__ import annotations
@@ -69,6 +70,59 @@ class TeleopState:
         return vx, vy, wz
 
 
+class Gamepad:
+    """A gamepad through evdev (Linux input events): left stick = v_x / v_y, right stick x = yaw
+    rate, south/east/west buttons = WALKING / STANDING / DAMPING. Needs the `evdev` package
+    (pip install evdev) and read access to /dev/input/eventN."""
+
+    BUTTONS = {"BTN_SOUTH": 2, "BTN_EAST": 1, "BTN_WEST": 3}
+
+    def __init__(self, device: str, limits: Limits, deadzone: float = 0.1):
+        try:
+            import evdev
+        except ImportError as exc:
+            raise RuntimeError("bruce teleop --gamepad needs the evdev package (pip install evdev)") from exc
+        self.ecodes = evdev.ecodes
+        self.dev = evdev.InputDevice(device)
+        self.lim = limits
+        self.deadzone = deadzone
+        self.axes = {"ABS_X": 0.0, "ABS_Y": 0.0, "ABS_RX": 0.0}
+        self.ranges = {self._name(self.ecodes.ABS, code): (info.min, info.max)
+                       for code, info in self.dev.capabilities(absinfo=True).get(self.ecodes.EV_ABS, [])}
+
+    @staticmethod
+    def _name(table: dict, code: int) -> str:
+        name = table.get(code, "")
+        return name[0] if isinstance(name, list) else name
+
+    def _norm(self, name: str, value: int) -> float:
+        lo, hi = self.ranges.get(name, (-32768, 32767))
+        x = 2.0 * (value - lo) / max(hi - lo, 1) - 1.0
+        return 0.0 if abs(x) < self.deadzone else max(-1.0, min(1.0, x))
+
+    def poll(self) -> int | None:
+        """Read pending events; returns a requested mode if a mode button was pressed."""
+        mode = None
+        while True:
+            ev = self.dev.read_one()
+            if ev is None:
+                return mode
+            if ev.type == self.ecodes.EV_ABS:
+                name = self._name(self.ecodes.ABS, ev.code)
+                if name in self.axes:
+                    self.axes[name] = self._norm(name, ev.value)
+            elif ev.type == self.ecodes.EV_KEY and ev.value == 1:
+                names = self.ecodes.BTN.get(ev.code, "")
+                for n in names if isinstance(names, list) else [names]:
+                    if n in self.BUTTONS:
+                        mode = self.BUTTONS[n]
+
+    def command(self) -> tuple[float, float, float]:
+        fwd = -self.axes["ABS_Y"]  # stick up is negative
+        vx = fwd * (self.lim.vx if fwd >= 0 else self.lim.vx_back)
+        return vx, -self.axes["ABS_X"] * self.lim.vy, -self.axes["ABS_RX"] * self.lim.wz
+
+
 def planner_limits(params_dir=None) -> Limits:
     from bruce_description.params import load_node_params
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
@@ -82,6 +136,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bruce teleop", description=__doc__.splitlines()[0])
     ap.add_argument("--params", default=None)
     ap.add_argument("--rate", type=float, default=20.0, help="/cmd_vel publish rate [Hz]")
+    ap.add_argument("--gamepad", default=None, metavar="DEVICE", help="an evdev device, e.g. /dev/input/event5")
     args = ap.parse_args(argv)
     apply_ros_env_defaults()
     from bruce_description import ros_runtime
@@ -97,6 +152,7 @@ def main(argv=None) -> int:
     pub = node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
     set_mode = node.create_client(SetMode, "controller/set_mode")
     state = TeleopState(planner_limits(args.params))
+    pad = Gamepad(args.gamepad, state.lim) if args.gamepad else None
     fd = sys.stdin.fileno()
     tty_state = None
     if os.isatty(fd):
@@ -125,10 +181,14 @@ def main(argv=None) -> int:
                 if mode is not None and set_mode.service_is_ready():
                     set_mode.call_async(SetMode.Request(mode=mode))
                     print(f"\nrequested mode {mode}", flush=True)
+            if pad is not None:
+                mode = pad.poll()
+                if mode is not None and set_mode.service_is_ready():
+                    set_mode.call_async(SetMode.Request(mode=mode))
             rclpy_spin(node)
             if time.monotonic() >= next_pub:
                 next_pub += period
-                cmd = state.command()
+                cmd = pad.command() if pad is not None else state.command()
                 publish(cmd)
                 print(f"\r/cmd_vel: v_x {cmd[0]:+.2f} m/s  v_y {cmd[1]:+.2f} m/s  w_z {cmd[2]:+.2f} rad/s   "
                       f"(speed {state.speed:.2f}, turn {state.turn:.2f})", end="", flush=True)
