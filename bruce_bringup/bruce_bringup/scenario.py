@@ -211,7 +211,7 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     pdata = robot.pin_model.createData()
     sole_ids = [robot.frame_id(desc.SOLE_FRAMES[side]) for side in "lr"]
     s = Series()
-    state = {"gt": None, "com": None, "est": {}, "plan": None, "clock": 0.0, "mode": None, "wbc": None,
+    state = {"gt": {}, "com": {}, "est": {}, "plan": None, "clock": 0.0, "mode": None, "wbc": None,
              "planner": None, "last_td": None}
 
     def stamp_ns(h):
@@ -221,24 +221,36 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
         k = stamp_ns(m.header)
         if k % 5_000_000 == 0 and m.valid:  # the ground-truth samples (every 5 ms)
             state["est"][k] = m
+            match(k)
 
     def on_com(m: PointStamped):
-        state["com"] = (stamp_ns(m.header), m.point)
+        state["com"][stamp_ns(m.header)] = m.point
 
     def on_gt(m: Odometry):
         k = stamp_ns(m.header)
         state["clock"] = k * 1e-9
-        com = state["com"]
-        est = state["est"].pop(k, None)
-        if com is None or est is None:
+        state["gt"][k] = m
+        rot = desc.quat_to_matrix_wxyz(np.array([m.pose.pose.orientation.w, m.pose.pose.orientation.x,
+                                                 m.pose.pose.orientation.y, m.pose.pose.orientation.z]))
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, rot[2, 2]))))
+        if state["mode"] != MODE_DAMPING and (m.pose.pose.position.z < FALL_BASE_HEIGHT or tilt > FALL_TILT_DEG):
+            s.fell = True  # from the ground truth alone: also when the estimate is gone
+        match(k)
+
+    def match(k: int):
+        """One sample when the ground truth, the CoM and the estimate of stamp k have all arrived
+        (they come from different processes, in any order)."""
+        m, est, com = state["gt"].get(k), state["est"].get(k), state["com"].get(k)
+        if m is None or est is None or com is None:
             return
-        for old in [key for key in state["est"] if key < k]:
-            del state["est"][old]
+        for d in (state["gt"], state["est"], state["com"]):
+            for old in [key for key in d if key <= k - 1_000_000_000 or key == k]:
+                del d[old]
         pp, o = m.pose.pose.position, m.pose.pose.orientation
         rot = desc.quat_to_matrix_wxyz(np.array([o.w, o.x, o.y, o.z]))
         s.t.append(k * 1e-9)
         s.base.append(np.array([pp.x, pp.y, pp.z]))
-        s.com.append(np.array([com[1].x, com[1].y, com[1].z]))
+        s.com.append(np.array([com.x, com.y, com.z]))
         s.yaw.append(math.atan2(rot[1, 0], rot[0, 0]))
         s.tilt.append(math.degrees(math.acos(max(-1.0, min(1.0, rot[2, 2])))))
         eo = est.base_pose.orientation
@@ -248,7 +260,7 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
         ev, tv = est.base_twist.linear, m.twist.twist.linear
         s.est_vel_err.append(math.dist((ev.x, ev.y, ev.z), (tv.x, tv.y, tv.z)))
         ec = est.com_position
-        s.est_com_err.append(math.dist((ec.x, ec.y, ec.z), (com[1].x, com[1].y, com[1].z)))
+        s.est_com_err.append(math.dist((ec.x, ec.y, ec.z), (com.x, com.y, com.z)))
         s.dcm.append(np.array([est.dcm.x, est.dcm.y]))
         ep = est.base_pose.position
         q = np.r_[ep.x, ep.y, ep.z, eo.x, eo.y, eo.z, eo.w, np.asarray(est.q)]
@@ -259,8 +271,6 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
         s.step_duration.append(plan.step_duration if walking else math.nan)
         s.stance.append(plan.stance_side if walking else -1)
         s.push.append(any(pu.t0 <= k * 1e-9 < pu.t0 + pu.duration for pu in sc.pushes))
-        if state["mode"] != MODE_DAMPING and (m.pose.pose.position.z < FALL_BASE_HEIGHT or s.tilt[-1] > FALL_TILT_DEG):
-            s.fell = True
 
     def on_plan(m: FootstepPlan):
         prev = state["plan"]
@@ -280,7 +290,7 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     def on_planner(m: ControllerStatus):
         state["planner"] = m
 
-    qos = reliable_qos()
+    qos = reliable_qos(5000)  # deep: this probe may fall behind on a loaded machine; late is fine, lost is not
     node.create_subscription(RobotState, "robot_state", on_state, qos)
     node.create_subscription(PointStamped, "sim/com", on_com, qos)
     node.create_subscription(Odometry, "sim/ground_truth", on_gt, qos)
@@ -332,6 +342,11 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
         node.destroy_node()
         rclpy.try_shutdown()
         launcher.shutdown()
+    order = np.argsort(s.t, kind="stable")  # samples complete in arrival order
+    for name in ("t", "com", "dcm", "feet", "base", "yaw", "tilt", "step_duration", "stance", "push",
+                 "est_ori_err_deg", "est_vel_err", "est_com_err"):
+        vals = getattr(s, name)
+        setattr(s, name, [vals[i] for i in order])
     return s
 
 
