@@ -255,6 +255,9 @@ def cmd_scenario(args) -> int:
 
 
 def cmd_launch(args) -> int:
+    if args.params is not None and not Path(args.params).is_dir():
+        print(f"bruce launch: --params {args.params}: no such directory", file=sys.stderr)
+        return 2
     specs = _graph_specs(args, lockstep=args.lockstep, profile=args.profile)
     print(f"bruce launch {args.profile}: " + ", ".join(s.name for s in reversed(specs)), flush=True)
     launcher = Launcher(specs, log_dir=args.log_dir)
@@ -411,6 +414,8 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--remap", action="append", default=[], metavar="FROM:=TO", help="remap on every node")
     launch.add_argument("--fake-dir", type=Path, default=None, help="fake-hw: where the fake robot links its ports")
     launch.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
+    launch.add_argument("--params", type=Path, default=argparse.SUPPRESS,
+                        help="parameters directory (as the global --params)")
     launch.add_argument("--viewer", action="store_true")
     launch.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
     launch.add_argument("--log-dir", type=Path, default=None)
