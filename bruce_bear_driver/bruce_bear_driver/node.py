@@ -19,7 +19,7 @@ from bruce_description import ros_runtime
 from bruce_description.joint_command import CommandRejected, parse_command
 from bruce_description.params import declare_and_load
 from bruce_description.ros_runtime import reliable_qos
-from bruce_description.rosenv import from_ros_time, to_ros_time
+from bruce_description.rosenv import from_ros_time
 
 from .config import DRIVER_PARAMS, NODE_NAME
 from .driver import BearDriver
@@ -138,7 +138,6 @@ class BearDriverNode:
                         for k in ("temperature", "voltage", "error", "torque_enable") if k in info]))
         arr.status = status
         self.pub_diag.publish(arr)
-        _ = to_ros_time
 
     def destroy(self) -> None:
         self._stop.set()

@@ -20,35 +20,23 @@ PLANS = {0: [(-0.4, 0.0, 0.0), (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)],
 
 
 def measure(duration: float = 5.0, progress=print) -> dict:
-    import bruce_bringup.inproc as inproc
-
     from .scenario import Scenario, metrics, run_inproc
 
-    orig = inproc.InprocRunner.__init__
-
-    def uncalibrated(self, *a, **k):  # planned = command
-        k["planner_overrides"] = {**(k.get("planner_overrides") or {}), "vel_scale": [1.0, 1.0, 1.0],
-                                  "vel_offset": [0.0, 0.0, 0.0]}
-        orig(self, *a, **k)
-
-    inproc.InprocRunner.__init__ = uncalibrated
-    try:
-        fits = {}
-        for axis, plans in PLANS.items():
-            xs, ys = [], []
-            for cmd in plans:
-                sc = Scenario(duration=duration, commands=[(0.0, *cmd)])
-                m = metrics(sc, run_inproc(sc))
-                if m["fell"] or m["mean_velocity"] is None:
-                    progress(f"  planned {cmd}: fell, skipped")
-                    continue
-                xs.append(cmd[axis])
-                ys.append(m["mean_velocity"][axis])
-                progress(f"  planned {cmd}: measured {[round(v, 3) for v in m['mean_velocity']]}")
-            b, a = np.polyfit(xs, ys, 1)
-            fits[axis] = {"a": float(a), "b": float(b), "planned": xs, "measured": ys}
-    finally:
-        inproc.InprocRunner.__init__ = orig
+    uncalibrated = {"vel_scale": [1.0, 1.0, 1.0], "vel_offset": [0.0, 0.0, 0.0]}  # planned = command
+    fits = {}
+    for axis, plans in PLANS.items():
+        xs, ys = [], []
+        for cmd in plans:
+            sc = Scenario(duration=duration, commands=[(0.0, *cmd)])
+            m = metrics(sc, run_inproc(sc, planner_overrides=uncalibrated))
+            if m["fell"] or m["mean_velocity"] is None:
+                progress(f"  planned {cmd}: fell, skipped")
+                continue
+            xs.append(cmd[axis])
+            ys.append(m["mean_velocity"][axis])
+            progress(f"  planned {cmd}: measured {[round(v, 3) for v in m['mean_velocity']]}")
+        b, a = np.polyfit(xs, ys, 1)
+        fits[axis] = {"a": float(a), "b": float(b), "planned": xs, "measured": ys}
     scale = [round(1.0 / fits[k]["b"], 2) for k in range(3)]
     offset = [round(-fits[k]["a"] / fits[k]["b"], 3) for k in range(3)]
     return {"fits": fits, "vel_scale": scale, "vel_offset": offset}

@@ -75,7 +75,6 @@ class HardwareLoop:
 
 def attach(runner, faults: Faults | None = None, params_dir=None) -> HardwareLoop:
     """Put an InprocRunner's robot behind the fake bus."""
-    os.set_blocking  # noqa: B018 - (documented: the sensing pty is read non-blocking)
     loop = HardwareLoop(runner.sim, faults, params_dir)
     os.set_blocking(loop.robot.s_slave, False)
     runner.sim = loop

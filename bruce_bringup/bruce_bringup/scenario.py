@@ -119,10 +119,12 @@ class Series:
 
 
 # ---------------------------------------------------------------------------------------------
-def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, decimation: int = 5) -> Series:
+def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, decimation: int = 5,
+               planner_overrides: dict | None = None) -> Series:
     from .inproc import InprocRunner
 
-    runner = InprocRunner(params_dir, sim_overrides=sc.sim_overrides(), planner_overrides={"solver": sc.solver},
+    runner = InprocRunner(params_dir, sim_overrides=sc.sim_overrides(),
+                          planner_overrides={"solver": sc.solver, **(planner_overrides or {})},
                           wbc_overrides={"solver": sc.solver, "model_file": sc.model_file},
                           estimator_overrides={"model_file": sc.model_file})
     for p in sc.pushes:

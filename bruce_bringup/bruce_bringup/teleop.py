@@ -175,7 +175,7 @@ def main(argv=None) -> int:
             r, _, _ = select.select([fd], [], [], 0.02)
             if r:
                 ch = os.read(fd, 1).decode(errors="ignore")
-                if ch in ("\x03", "") or (not ch and tty_state is None):
+                if ch in ("\x03", ""):  # Ctrl-C, or end of input
                     break
                 mode = state.key(ch)
                 if mode is not None and set_mode.service_is_ready():
