@@ -61,7 +61,9 @@ def test_wbc_node_sends_damping_as_its_last_command_on_ctrl_c(rclpy_node, node_p
     cmds = []
     node.create_subscription(JointCommand, "joint_commands", lambda m: cmds.append(m.mode), reliable_qos())
     pub = node.create_publisher(RobotState, "robot_state", reliable_qos())
-    wbc = node_process("bruce_wbc.node", PARAMS / "wbc.yaml")
+    # this test's feeder is a Python loop that a loaded 2-core CI machine can stall for longer than the
+    # 50 ms hardware watchdog (which then, correctly, faults and damps): the watchdog is tested elsewhere
+    wbc = node_process("bruce_wbc.node", PARAMS / "wbc.yaml", "-p", "state_timeout_s:=5.0")
     st = RobotState(valid=True, joint_name=list(desc.JOINT_NAMES), q=qpos[7:17].tolist(), dq=[0.0] * 10,
                     left_contact=True, right_contact=True, omega=5.2)
     st.base_pose.position.z = float(qpos[2])
