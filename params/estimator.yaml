@@ -9,7 +9,8 @@ bruce_estimator:
     init_accel_tolerance: 0.3  # start-up: a sample is quiet when |f| is within this of g [m/s^2]
     init_gyro_tolerance: 0.05  # start-up: ... and |gyro| below this [rad/s]
     init_height_from_feet: true  # at start-up put the base at the height where the lowest sole point is on z = 0 (else keep the given initial position)
-    velocity_gain: 50.0  # pull of the base velocity to the stance-leg kinematics [1/s]
+    velocity_gain: 10.0  # pull of the base velocity to the stance-leg kinematics [1/s]
+    slip_velocity_gate: 0.15  # kinematic velocity innovations larger than this are down-weighted by (gate / |innovation|)^2 (a sliding stance foot, a hard touchdown); 0 = off [m/s]
     position_gain: 20.0  # pull of the base position to the stance-leg kinematics [1/s]
     contact_debounce_on: 2  # samples a foot switch must stay closed to count as contact
     contact_debounce_off: 2  # samples a foot must stay open to count as lifted

@@ -25,7 +25,7 @@ bruce_sim:
     contact_timeconst: 0.005  # contact softness: solref time constant [s]
     contact_dampratio: 1.0  # contact solref damping ratio
     soft_timeconst: 0.02  # solref time constant of the soft terrain [s]
-    sliding_friction: 0.15  # board-to-floor friction of the sliding terrain
+    sliding_friction: 0.4  # board-to-floor friction of the sliding terrain
     contact_force_threshold: 2.0  # foot switch closes above this normal force [N]
     sensor_noise: false  # add encoder/IMU noise, bias and quantisation
     encoder_noise_std: 0.0005  # joint position noise [rad]

@@ -211,3 +211,30 @@ def test_base_velocity_rms_error_below_5_cm_per_s_against_mujoco(ground_truth_ru
 
 def test_com_error_below_1_cm_against_mujoco(ground_truth_run):
     assert ground_truth_run["com"].max() < 0.01
+
+
+def _slide(gate: float, foot_speed: float, steps: int = 50, gain: float = 10.0) -> float:
+    """A robot at rest (the IMU reads g, no rotation) whose left stance foot appears to move at
+    ``foot_speed`` relative to the base (its board slides): the estimated base speed after ``steps`` ms."""
+    est = make_est(slip_velocity_gate=gate, velocity_gain=gain)
+    est.reset(base_rot=np.eye(3))
+    est._omega_body = np.zeros(3)
+    est._update_kinematics(sample(0.0))
+    est.anchors["l"], est._debounced["l"] = est.state.base_pos + est._pts["l"][2], 2
+    est._pts_vel["l"][2] = np.array([foot_speed, 0.0, 0.0])  # v_kin = -foot_speed
+    for _ in range(steps):
+        est._update_translation(0.001, G.copy())
+    return float(abs(est.state.base_linvel[0]))
+
+
+def test_slip_gate_bounds_the_correction_of_a_sliding_foot_and_leaves_small_innovations_alone():
+    """Ungated, a sliding foot's kinematic velocity pulls the estimate at the filter rate (closed
+    form v (1 - (1 - k dt)^n)); gated, each correction is at most k dt gate^2 / |innovation|."""
+    k, n = 10.0, 50
+    ungated = _slide(0.0, 0.5, n, k)
+    assert ungated == pytest.approx(0.5 * (1.0 - (1.0 - k * 0.001) ** n), rel=1e-9)
+    gated = _slide(0.15, 0.5, n, k)
+    assert gated < n * k * 0.001 * 0.15 ** 2 / (0.5 - gated) + 1e-12
+    assert gated < 0.2 * ungated
+    # an innovation below the gate (ordinary walking) is fused exactly as without the gate
+    assert _slide(0.15, 0.1, n, k) == pytest.approx(_slide(0.0, 0.1, n, k), rel=1e-12)

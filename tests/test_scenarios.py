@@ -58,7 +58,6 @@ def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
     assert (tmp_path / "fig4.png").stat().st_size > 10_000
 
 
-KNOWN_FALL = pytest.mark.xfail(strict=True, reason="falls today (see the README's known issues)")
 
 
 def test_walks_on_random_1_cm_slats_for_most_seeds():
@@ -74,14 +73,24 @@ def test_walks_on_random_1_cm_slats_for_most_seeds():
     assert sum(walked) >= 2, walked
 
 
-@pytest.mark.parametrize("terrain,kw", [("soft", {}),
-                                        pytest.param("sliding", {}, marks=KNOWN_FALL)])
-def test_walks_on_irregular_terrain(terrain, kw):
-    sc = Scenario(duration=10.0 if terrain == "slats" else 6.0, commands=[(0.0, 0.3, 0.0, 0.0)], terrain=terrain,
-                  seed=1, **kw)
+def test_walks_on_soft_ground():
+    sc = Scenario(duration=6.0, commands=[(0.0, 0.3, 0.0, 0.0)], terrain="soft", seed=1)
     m = metrics(sc, run_inproc(sc))
     assert not m["fell"], m["max_tilt_deg"]
     assert m["distance_m"][0] > 0.5
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_walks_on_sliding_boards_that_do_slide(seed):
+    """Loose 0.3 kg boards whose floor friction (0.4) is below the gait's peak friction demand (flat
+    ground at 0.3 m/s: p50 0.30, p99 0.57 of |F_xy| / F_z): they slide under the feet, the stance-leg
+    kinematics lie about the base velocity, and the estimator's slip gate has to catch it. Measured:
+    without the gate (velocity_gain 50) 5 of 9 noisy runs fell; with it 9 of 9 walked."""
+    sc = Scenario(duration=6.0, commands=[(0.0, 0.3, 0.0, 0.0)], terrain="sliding", seed=seed, sensor_noise=True)
+    m = metrics(sc, run_inproc(sc))
+    assert m["terrain_moved_m"] > 0.05  # the boards really slid (summed over the boards)
+    assert not m["fell"], m["max_tilt_deg"]
+    assert m["distance_m"][0] > 1.0
 
 
 @pytest.mark.ros

@@ -116,6 +116,7 @@ class Series:
     modes: list = field(default_factory=list)  # (t, controller mode) at every change
     wall_s: float = 0.0
     fell: bool = False
+    terrain_moved_m: float | None = None  # how far the loose boards slid, summed (inproc; None on the graph)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -166,6 +167,7 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
     s.qp_failures = int(sum(1 for st in lg.qp_status if st != 1)) + runner.planner.qp_failures
     s.modes = modes
     s.fell = lg.fell
+    s.terrain_moved_m = runner.sim.terrain_moved()
     s.wall_s = time.monotonic() - t_wall
     return s
 
@@ -395,6 +397,7 @@ def metrics(sc: Scenario, s: Series) -> dict:
     i_walk = min(i_walk, len(base) - 1)
     return {
         "fell": bool(s.fell),
+        "terrain_moved_m": s.terrain_moved_m,
         "duration_s": float(t[-1]) if len(t) else 0.0,
         "wall_s": round(s.wall_s, 2),
         "distance_m": [float(base[-1, 0] - base[i_walk, 0]), float(base[-1, 1] - base[i_walk, 1])],

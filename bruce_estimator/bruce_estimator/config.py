@@ -19,8 +19,10 @@ ESTIMATOR_PARAMS = (
     Param("init_gyro_tolerance", "float", 0.05, "start-up: ... and |gyro| below this [rad/s]", min=0.0, max=10.0),
     Param("init_height_from_feet", "bool", True, "at start-up put the base at the height where the lowest "
           "sole point is on z = 0 (else keep the given initial position)"),
-    Param("velocity_gain", "float", 50.0, "pull of the base velocity to the stance-leg kinematics [1/s]",
+    Param("velocity_gain", "float", 10.0, "pull of the base velocity to the stance-leg kinematics [1/s]",
           min=0.0, max=10000.0),
+    Param("slip_velocity_gate", "float", 0.15, "kinematic velocity innovations larger than this are down-weighted "
+          "by (gate / |innovation|)^2 (a sliding stance foot, a hard touchdown); 0 = off [m/s]", min=0.0, max=10.0),
     Param("position_gain", "float", 20.0, "pull of the base position to the stance-leg kinematics [1/s]",
           min=0.0, max=10000.0),
     Param("contact_debounce_on", "int", 2, "samples a foot switch must stay closed to count as contact",

@@ -102,6 +102,7 @@ class ComplementaryEstimator:
         self._initialised = base_rot is not None
         self._init_accel: list[np.ndarray] = []
         self.last_input_time: float | None = None
+        self.slip_samples = 0  # samples whose kinematic velocity was down-weighted by the slip gate
 
     # -------------------------------------------------------------------
     def update(self, s: EstimatorSample) -> StateEstimate:
@@ -267,6 +268,13 @@ class ComplementaryEstimator:
         r_w = rot @ r
         p_kin = anchor - r_w
         kv = min(1.0, p["velocity_gain"] * dt) if dt > 0 else 1.0
+        gate = p["slip_velocity_gate"]
+        if gate > 0.0 and dt > 0:  # a stance foot that slides (or a hard touchdown): trust the IMU more
+            err = v_kin - st.base_linvel
+            n2 = err @ err
+            if n2 > gate * gate:
+                kv *= gate * gate / n2  # Cauchy-like weight: the correction stays bounded by gain * gate
+                self.slip_samples += 1
         kp = min(1.0, p["position_gain"] * dt) if dt > 0 else 1.0
         st.base_linvel = st.base_linvel + kv * (v_kin - st.base_linvel)
         st.base_pos = st.base_pos + kp * (p_kin - st.base_pos)

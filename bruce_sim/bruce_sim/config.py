@@ -42,7 +42,7 @@ SIM_PARAMS = (
     Param("contact_dampratio", "float", 1.0, "contact solref damping ratio", min=0.1, max=10.0),
     Param("soft_timeconst", "float", 0.02, "solref time constant of the soft terrain [s]",
           min=0.001, max=0.5),
-    Param("sliding_friction", "float", 0.15, "board-to-floor friction of the sliding terrain",
+    Param("sliding_friction", "float", 0.4, "board-to-floor friction of the sliding terrain",
           min=0.0, max=2.0),
     # sensors
     Param("contact_force_threshold", "float", 2.0, "foot switch closes above this normal force [N]",

@@ -264,6 +264,16 @@ class SimPhysics:
             com_vel=d.subtree_linvel[self.base_body].copy(),
         )
 
+    def terrain_moved(self) -> float:
+        """Sum over the loose terrain bodies (sliding boards) of how far each has slid
+        horizontally from its compiled pose [m] (0 on fixed terrain)."""
+        m, d = self.model, self.data
+        total = 0.0
+        for name in self.free_bodies:
+            adr = m.jnt_qposadr[m.body(name).jntadr[0]]
+            total += math.hypot(d.qpos[adr] - m.qpos0[adr], d.qpos[adr + 1] - m.qpos0[adr + 1])
+        return total
+
     def torso_tilt(self) -> float:
         """Angle between the torso z axis and the world z axis [rad]."""
         zz = self.data.xmat[self.base_body][8]
