@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bruce_description import model as desc
-from bruce_sysid import core, pipeline
+from bruce_sysid import core, floating, pipeline
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def test_fourier_excitation_derivatives_and_start(robot):
 @pytest.fixture(scope="module")
 def pipeline_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sysid")
-    return out, pipeline.run(out, duration=15.0, period=4.0, iters=8, seed=0, quiet=True)
+    return out, pipeline.run(out, duration=15.0, period=4.0, iters=8, seed=0, quiet=True, floating_duration=20.0)
 
 
 def test_optimised_excitation_is_much_better_conditioned(pipeline_run):
@@ -66,8 +66,68 @@ def test_identified_model_file_loads_with_the_identified_inertias(pipeline_run, 
     import json
 
     json.loads((out / "sysid.json").read_text())
-    masses = [row["mass_identified"] for row in r["links"]]
-    assert np.allclose(hung.psi0[0::10], masses, rtol=1e-5)  # MJCF keeps 6 significant digits
+    legs = [row for row in r["links"] if row["link"] != desc.BASE_BODY]
+    assert np.allclose(hung.psi0[0::10], [row["mass_identified"] for row in legs], rtol=1e-5)  # MJCF: 6 digits
+    # ... and the torso the floating-base stage identified
+    torso = floating.FloatingRobot(ident).psi0[0]
+    assert torso == pytest.approx(r["floating"]["torso_mass"]["identified"], rel=1e-5)
     # the true robot file carries the true (scaled) masses
     true = core.HungRobot(desc.model_from_param(r["true_model_file"]))
-    assert np.allclose(true.psi0[0::10], [row["mass_true"] for row in r["links"]], rtol=1e-5)
+    assert np.allclose(true.psi0[0::10], [row["mass_true"] for row in legs], rtol=1e-5)
+    assert floating.FloatingRobot(desc.model_from_param(r["true_model_file"])).psi0[0] == pytest.approx(
+        r["floating"]["torso_mass"]["true"], rel=1e-5)
+
+
+# --- floating base -------------------------------------------------------------------------------------
+def test_contact_projection_annihilates_every_contact_force():
+    """P J_c^T = 0 and P P^T = 1 for any stance (one or two feet, toe, heel or both)."""
+    fr = floating.FloatingRobot()
+    rng = np.random.default_rng(3)
+    import pinocchio as pin
+
+    for contacts in ([1, 1, 0, 0], [0, 0, 1, 1], [1, 1, 1, 1], [1, 0, 0, 1], [0, 1, 0, 0]):
+        q = desc.mj_to_pin_q(fr.robot.stand_qpos)
+        q[7:] += rng.normal(0, 0.2, 10)
+        p = fr.projector(q, np.array(contacts, dtype=bool))
+        jc = np.vstack([pin.getFrameJacobian(fr.model, fr.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[0:3]
+                        for fid, c in zip(fr.point_ids, contacts) if c])
+        assert np.abs(p @ jc.T).max() < 1e-10
+        assert np.allclose(p @ p.T, np.eye(p.shape[0]), atol=1e-10)
+        assert p.shape[0] == fr.nv - np.linalg.matrix_rank(jc)
+
+
+def test_nominal_model_explains_noise_free_walking_without_contact_forces():
+    """The nominal robot walking in MuJoCo: the projected equations P (Y psi0 + A a - S^T tau) hold to a
+    few per cent of the signal (the residual is filtering and the contact spheres' rolling), which a
+    20 % torso error exceeds several times (see the pipeline's held-out figures)."""
+    rec = floating.simulate_walking(str(desc.MJCF_PATH), duration=6.0, noise=False)
+    fr = floating.FloatingRobot()
+    data = floating.prepare(rec, decimate=2)
+    y_mat, y, _d, _ = fr.projected(*data)
+    assert len(data[0]) > 100
+    assert np.sqrt(np.mean((y_mat @ fr.psi0 - y) ** 2)) < 0.05 * np.sqrt(np.mean(y ** 2))
+
+
+def test_floating_stage_identifies_the_torso_the_hung_robot_hides(pipeline_run):
+    _out, r = pipeline_run
+    f = r["floating"]
+    tm = f["torso_mass"]
+    assert abs(tm["identified"] - tm["true"]) < 0.3 * abs(tm["nominal"] - tm["true"])
+    total = f["total_mass"]
+    assert abs(total["identified"] - total["true"]) < 0.3 * abs(total["nominal"] - total["true"])
+    rmse = f["projected_heldout_rmse"]
+    assert rmse["identified"] < 1.3 * rmse["true"] and rmse["identified"] < 0.5 * rmse["nominal"]
+    assert r["heldout_rmse_identified_whole"] < 1.5 * r["heldout_rmse_true"]  # the legs stay at the floor
+    assert f["min_pseudo_inertia_eig"] > 0 and r["physically_consistent"]
+
+
+def test_identified_model_walks_the_true_robot_better_than_the_nominal(pipeline_run):
+    """Closing the loop (eq. 1's purpose): the true robot (torso +20 %, legs +-10 %) walking the paper's
+    pushes; the controllers on the identified model track the velocity better than on the nominal one.
+    Measured with the full pipeline: velocity error 0.045 (nominal) -> 0.010 (identified; true model
+    0.009) m/s."""
+    _out, r = pipeline_run
+    cmp = pipeline.compare_walking(r["true_model_file"], r["model_file"], include_true=False)
+    nominal, ident = cmp["nominal_model"], cmp["identified_model"]
+    assert not ident["fell"]
+    assert ident["vel_error_mps"] < 0.5 * nominal["vel_error_mps"], cmp

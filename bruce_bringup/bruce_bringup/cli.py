@@ -333,7 +333,9 @@ def cmd_sysid(args) -> int:
 
     if args.action == "run":
         r = pipeline.run(args.out, duration=args.duration, period=args.period, iters=args.iters, seed=args.seed,
-                         lam=args.lam, noise=not args.no_noise, walk=args.walk)
+                         lam=args.lam, noise=not args.no_noise, walk=args.walk,
+                         floating_duration=0.0 if args.hung_only else args.floating_duration,
+                         torso_scale=args.torso_scale)
         return 0 if r["physically_consistent"] else 1
     if args.bag is None:
         print("bruce sysid fit: --bag is required", file=sys.stderr)
@@ -429,8 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help_, add_help=False)
         sp.add_argument("rest", nargs=argparse.REMAINDER)
         sp.set_defaults(func=_forward(module))
-    sy = sub.add_parser("sysid", help="identify the legs' mass-inertial parameters (paper eq. 1)")
-    sy.add_argument("action", choices=["run", "fit"], help="run: excitation + hung sim + identify; fit: from a bag")
+    sy = sub.add_parser("sysid", help="identify the robot's mass-inertial parameters (paper eq. 1)")
+    sy.add_argument("action", choices=["run", "fit"], help="run: excitation + hung sim + floating-base walk + "
+                    "identify; fit: from a bag of the hung robot")
     sy.add_argument("--out", type=Path, required=True)
     sy.add_argument("--bag", type=Path, default=None, help="fit: bag of the hung robot (/joint_states)")
     sy.add_argument("--duration", type=float, default=30.0, help="run: excitation recording length [s]")
@@ -440,6 +443,10 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--seed", type=int, default=0)
     sy.add_argument("--no-noise", action="store_true")
     sy.add_argument("--walk", action="store_true", help="run: also walk the true robot with both models")
+    sy.add_argument("--floating-duration", type=float, default=30.0,
+                    help="run: length of the floating-base (walking) recording [s]")
+    sy.add_argument("--hung-only", action="store_true", help="run: no floating-base stage (the torso stays nominal)")
+    sy.add_argument("--torso-scale", type=float, default=1.2, help="run: the true robot's torso mass/inertia scale")
     sy.set_defaults(func=cmd_sysid)
 
     cal = sub.add_parser("calibrate", help="measure the planner's velocity calibration (in-process)")

@@ -299,30 +299,50 @@ def identify(robot: HungRobot, q, dq, ddq, tau, lam: float = 1e-3, solver: str =
              fit_damping: bool = True) -> Identification:
     """Eq. (1): min ||Gamma psi - tau||^2 / N + lam sum_i D(J_i || J0_i), J_i >= 0, with
     D(J || J0) = -log det J + tr(J0^-1 J) (the log-det divergence up to constants)."""
-    import cvxpy as cp
-
     n = robot.n
     gamma = robot.stacked(q, dq, ddq)
     y = (tau - ddq * robot.armature).ravel()
     cols = [gamma]
     if fit_damping:
-        dmat = np.zeros((len(q) * n, n))
-        for j in range(n):
-            dmat[j::n, j] = dq[:, j]
-        cols.append(dmat)
-    a = np.hstack(cols)
+        cols.append(damping_columns(dq))
     basis, s = identifiable_basis(gamma)
     cond = float(s[0] / s[basis.shape[1] - 1])
-    # the least-squares term through a thin QR: ||A x - y||^2 = ||R x - Q^T y||^2 + const
-    qm, rm = np.linalg.qr(a)
-    z = qm.T @ y
-    scale = 1.0 / len(y)
-    x = cp.Variable(a.shape[1])
-    psi = x[:10 * n]
-    objective = scale * cp.sum_squares(rm @ x - z)
+    x, status = solve_regularised([(np.hstack(cols), y, 1.0)], robot.psi0, n if fit_damping else 0, lam, solver)
+    psi_v = x[:10 * n]
+    damp = x[10 * n:] if fit_damping else np.zeros(n)
+    return Identification(psi_v, damp, basis.shape[1], cond, solver, status, min_pseudo_inertia_eig(psi_v))
+
+
+def damping_columns(dq: np.ndarray) -> np.ndarray:
+    """Rows of tau stacked sample by sample: the viscous term B dq as columns diag(dq)."""
+    n = dq.shape[1]
+    dmat = np.zeros((dq.shape[0] * n, n))
+    for j in range(n):
+        dmat[j::n, j] = dq[:, j]
+    return dmat
+
+
+def min_pseudo_inertia_eig(psi: np.ndarray) -> float:
+    return float(min(np.linalg.eigvalsh(pseudo_inertia(psi[10 * i:10 * i + 10])).min()
+                     for i in range(len(psi) // 10)))
+
+
+def solve_regularised(blocks, psi0: np.ndarray, n_damping: int, lam: float, solver: str = "CLARABEL"):
+    """min sum_b w_b ||A_b x - y_b||^2 / len(y_b) + lam sum_i D(J_i || J0_i) over x = (psi, damping),
+    J_i the pseudo-inertia of link i, J_i >= 0, damping >= 0; each least-squares term through a
+    thin QR (||A x - y||^2 = ||R x - Q^T y||^2 + const). Returns (x, solver status)."""
+    import cvxpy as cp
+
+    n_links = len(psi0) // 10
+    x = cp.Variable(10 * n_links + n_damping)
+    objective = 0
+    for a, y, w in blocks:
+        qm, rm = np.linalg.qr(a)
+        objective = objective + (w / len(y)) * cp.sum_squares(rm @ x - qm.T @ y)
+    psi = x[:10 * n_links]
     cons = []
     reg = 0
-    for i in range(n):
+    for i in range(n_links):
         p = psi[10 * i:10 * i + 10]
         m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (p[k] for k in range(10))
         tr = 0.5 * (ixx + iyy + izz)
@@ -330,18 +350,15 @@ def identify(robot: HungRobot, q, dq, ddq, tau, lam: float = 1e-3, solver: str =
                      [hx, hy, hz, m]])
         jv = cp.Variable((4, 4), PSD=True)
         cons.append(jv == j)
-        j0_inv = np.linalg.inv(pseudo_inertia(robot.psi0[10 * i:10 * i + 10]))
+        j0_inv = np.linalg.inv(pseudo_inertia(psi0[10 * i:10 * i + 10]))
         reg = reg - cp.log_det(jv) + cp.trace(j0_inv @ jv)
-    if fit_damping:
-        cons.append(x[10 * n:] >= 0.0)
+    if n_damping:
+        cons.append(x[10 * n_links:] >= 0.0)
     prob = cp.Problem(cp.Minimize(objective + lam * reg), cons)
     prob.solve(solver=solver)
     if x.value is None:
         raise RuntimeError(f"identification failed: {prob.status}")
-    psi_v = np.asarray(x.value[:10 * n])
-    eig = min(np.linalg.eigvalsh(pseudo_inertia(psi_v[10 * i:10 * i + 10])).min() for i in range(n))
-    damp = np.asarray(x.value[10 * n:]) if fit_damping else np.zeros(n)
-    return Identification(psi_v, damp, basis.shape[1], cond, solver, str(prob.status), float(eig))
+    return np.asarray(x.value), str(prob.status)
 
 
 def predict(robot: HungRobot, psi: np.ndarray, q, dq, ddq, damping=None) -> np.ndarray:

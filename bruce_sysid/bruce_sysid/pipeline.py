@@ -19,16 +19,21 @@ from bruce_description import model as desc
 from . import core
 
 
-def write_identified_mjcf(robot: core.HungRobot, psi: np.ndarray, path: Path) -> Path:
-    """The nominal MJCF with every leg link's inertial replaced by the identified one (the torso,
-    fixed during the experiment, keeps its nominal values). bruce_description loads it like the
-    nominal file (RobotModel(path)); the controllers take it through their `model_file` parameter."""
+def write_identified_mjcf(robot: core.HungRobot, psi: np.ndarray, path: Path,
+                          torso_psi: np.ndarray | None = None) -> Path:
+    """The nominal MJCF with every leg link's inertial replaced by the identified one, and the
+    torso's when ``torso_psi`` is given (the floating-base stage; hung, it keeps its nominal values).
+    bruce_description loads it like the nominal file (RobotModel(path)); the controllers take it
+    through their `model_file` parameter."""
     import pinocchio as pin
 
     spec = robot.robot.mj_spec()
-    for i, joint in enumerate(robot.link_names):
-        inertia = pin.Inertia.FromDynamicParameters(psi[10 * i:10 * i + 10])
-        body = spec.body(core.link_body(joint))
+    bodies = [(core.link_body(joint), psi[10 * i:10 * i + 10]) for i, joint in enumerate(robot.link_names)]
+    if torso_psi is not None:
+        bodies.append((desc.BASE_BODY, torso_psi))
+    for name, p in bodies:
+        inertia = pin.Inertia.FromDynamicParameters(np.asarray(p, dtype=float))
+        body = spec.body(name)
         c = np.asarray(inertia.inertia)  # about the CoM, in the body frame
         body.explicitinertial = True
         body.mass = float(inertia.mass)
@@ -122,7 +127,9 @@ def evaluate(robot, recording: core.Recording, lam: float, truth: np.ndarray | N
 
 def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: int = 5, iters: int = 25,
         seed: int = 0, lam: float = 1e-4, solver: str = "CLARABEL", noise: bool = True, quiet: bool = False,
-        walk: bool = False) -> dict:
+        walk: bool = False, floating_duration: float = 30.0, torso_scale: float = 1.2) -> dict:
+    """Hung stage (legs), then -- with floating_duration > 0 -- the floating-base stage (the true
+    robot walking a tour: torso and legs together), the identified model file and the report."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     say = (lambda *a: None) if quiet else (lambda *a: print("bruce sysid:", *a, flush=True))  # noqa: E731
@@ -143,6 +150,8 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
     cond_opt = core.excitation_condition(robot, exc, basis)
     scales = core.true_robot_scales(seed)
     truth = core.true_psi(robot, scales)
+    if torso_scale != 1.0:
+        scales[desc.BASE_BODY] = float(torso_scale)
     say(f"optimised condition number {cond_opt:.1f} ({opt_s:.0f} s); simulating {duration:.0f} s on the hung "
         f"true robot (leg links x {sorted(set(round(v, 2) for v in scales.values()))})")
     t0 = time.perf_counter()
@@ -151,8 +160,24 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
     t0 = time.perf_counter()
     report, ident = evaluate(robot, rec, lam, truth, solver)
     fit_s = time.perf_counter() - t0
-    model_path = write_identified_mjcf(robot, ident.psi, out_dir / "bruce_identified.xml")
     true_path = write_true_mjcf(robot, scales, out_dir / "bruce_true.xml")
+    torso_psi = None
+    if floating_duration > 0:
+        report["floating"], psi_whole, damp_whole = floating_stage(robot, rec, true_path, scales, floating_duration,
+                                                                   seed, lam, solver, noise, say)
+        torso_psi = psi_whole[:10]
+        ident.psi, ident.damping = psi_whole[10:], damp_whole
+        report["heldout_rmse_identified_whole"] = report["floating"]["hung_heldout_rmse_whole"]
+        for i, row in enumerate(report["links"]):  # the model file carries the whole-robot estimate
+            row["mass_identified_hung"] = row["mass_identified"]
+            row["mass_identified"] = float(ident.psi[10 * i])
+            row["com_identified"] = (ident.psi[10 * i + 1:10 * i + 4] / ident.psi[10 * i]).tolist()
+        report["links"].insert(0, {"link": desc.BASE_BODY, "mass_nominal": report["floating"]["torso_mass"]["nominal"],
+                                   "mass_true": report["floating"]["torso_mass"]["true"],
+                                   "mass_identified": float(torso_psi[0]),
+                                   "com_identified": (torso_psi[1:4] / torso_psi[0]).tolist()})
+        report["physically_consistent"] = bool(report["floating"]["min_pseudo_inertia_eig"] > 0.0)
+    model_path = write_identified_mjcf(robot, ident.psi, out_dir / "bruce_identified.xml", torso_psi)
     report.update({
         "excitation": {"period_s": period, "harmonics": harmonics, "condition_random": cond_random,
                        "condition_optimised": cond_opt, "coefficients": exc.vector().tolist()},
@@ -160,8 +185,7 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
         "timing_s": {"optimise": round(opt_s, 1), "simulate": round(sim_s, 1), "prepare_and_identify": round(fit_s, 1),
                      "total": round(time.perf_counter() - t_all, 1)},
         "model_file": str(model_path), "true_model_file": str(true_path),
-        "not_identifiable_here": "the torso (fixed in the hung experiment): its +20 % needs a floating-base "
-                                 "experiment",
+        "not_identifiable_hung": "the torso (fixed in the hung experiment): the floating-base stage identifies it",
     })
     if walk:
         say("closing the loop: the true robot walking the push scenario, nominal vs identified model")
@@ -181,14 +205,66 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
     return report
 
 
-def compare_walking(true_model: Path, identified_model: Path, duration: float = 10.0) -> dict:
+def floating_stage(robot: core.HungRobot, hung_rec: core.Recording, true_path: Path, scales: dict, duration: float,
+                   seed: int, lam: float, solver: str, noise: bool, say) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The true robot walking a tour under the nominal controllers; the contact-projected rows
+    stacked with the hung rows (floating.identify_whole); held-out errors on both."""
+    from . import floating
+
+    fr = floating.FloatingRobot()
+    t0 = time.perf_counter()
+    say(f"floating base: the true robot (torso x {scales.get(desc.BASE_BODY, 1.0):.2f}) walking a {duration:.0f} s "
+        "tour")
+    rec = floating.simulate_walking(str(true_path), duration, noise=noise, seed=seed)
+    sim_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fdata = floating.prepare(rec)
+    n = len(fdata[0])
+    ftr = tuple(x[: int(n * 2 / 3)] for x in fdata)
+    fte = tuple(x[int(n * 2 / 3):] for x in fdata)
+    _t, q, dq, ddq, tau = core.prepare(hung_rec)
+    m = len(q)
+    htr = (q[: int(m * 2 / 3)], dq[: int(m * 2 / 3)], ddq[: int(m * 2 / 3)], tau[: int(m * 2 / 3)])
+    hte = (q[int(m * 2 / 3):], dq[int(m * 2 / 3):], ddq[int(m * 2 / 3):], tau[int(m * 2 / 3):])
+    psi, damp, status, cond, rank = floating.identify_whole(robot, htr, fr, ftr, lam, solver)
+    fit_s = time.perf_counter() - t0
+    truth = np.concatenate([fr.psi0[:10] * scales.get(desc.BASE_BODY, 1.0), core.true_psi(robot, scales)])
+    e_h = core.predict(robot, psi[10:], *hte[:3], damp) - hte[3]
+    mass = {"nominal": float(fr.psi0[0::10].sum()), "true": float(truth[0::10].sum()),
+            "identified": float(psi[0::10].sum())}
+    out = {"samples": n, "rows": int(sum(fr.projector(q_, c_).shape[0] for q_, c_ in zip(fdata[0], fdata[4]))),
+           "rank": rank, "condition_identifiable": cond, "status": status,
+           "torso_mass": {"nominal": float(fr.psi0[0]), "true": float(truth[0]), "identified": float(psi[0])},
+           "torso_com": {"nominal": (fr.psi0[1:4] / fr.psi0[0]).tolist(), "true": (truth[1:4] / truth[0]).tolist(),
+                         "identified": (psi[1:4] / psi[0]).tolist()},
+           "total_mass": mass,
+           "projected_heldout_rmse": {"nominal": floating.projected_rmse(fr, fr.psi0, fte),
+                                      "identified": floating.projected_rmse(fr, psi, fte, damp),
+                                      "true": floating.projected_rmse(fr, truth, fte)},
+           "hung_heldout_rmse_whole": float(np.sqrt(np.mean(e_h ** 2))),
+           "min_pseudo_inertia_eig": core.min_pseudo_inertia_eig(psi),
+           "timing_s": {"simulate": round(sim_s, 1), "prepare_and_identify": round(fit_s, 1)}}
+    say(f"  torso mass nominal {out['torso_mass']['nominal']:.3f}, true {out['torso_mass']['true']:.3f}, identified "
+        f"{out['torso_mass']['identified']:.3f} kg; total {mass['nominal']:.3f} / {mass['true']:.3f} / "
+        f"{mass['identified']:.3f} kg; projected held-out RMSE nominal "
+        f"{out['projected_heldout_rmse']['nominal']:.4f}, identified {out['projected_heldout_rmse']['identified']:.4f},"
+        f" true {out['projected_heldout_rmse']['true']:.4f}")
+    return out, psi, damp
+
+
+def compare_walking(true_model: Path, identified_model: Path, duration: float = 10.0,
+                    include_true: bool = True) -> dict:
     """Closing the loop: the true (perturbed) robot walking the paper's push scenario with the
-    controllers on the nominal model and on the identified one (in-process, sensor noise on)."""
+    controllers on the nominal model, on the identified one and on the true one (the bound;
+    in-process, sensor noise on)."""
     from bruce_bringup.cli import _demo_pushes
     from bruce_bringup.scenario import Scenario, metrics, run_inproc
 
     out = {}
-    for name, ctrl in (("nominal_model", ""), ("identified_model", str(identified_model))):
+    runs = [("nominal_model", ""), ("identified_model", str(identified_model))]
+    if include_true:
+        runs.append(("true_model", str(true_model)))
+    for name, ctrl in runs:
         sc = Scenario(duration=duration, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=_demo_pushes(), sensor_noise=True,
                       sim_model_file=str(true_model), model_file=ctrl)
         m = metrics(sc, run_inproc(sc))
