@@ -121,13 +121,14 @@ class Series:
 
 # ---------------------------------------------------------------------------------------------
 def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, decimation: int = 5,
-               planner_overrides: dict | None = None) -> Series:
+               planner_overrides: dict | None = None, estimator_overrides: dict | None = None,
+               wbc_overrides: dict | None = None) -> Series:
     from .inproc import InprocRunner
 
     runner = InprocRunner(params_dir, sim_overrides=sc.sim_overrides(),
                           planner_overrides={"solver": sc.solver, **(planner_overrides or {})},
-                          wbc_overrides={"solver": sc.solver, "model_file": sc.model_file},
-                          estimator_overrides={"model_file": sc.model_file})
+                          wbc_overrides={"solver": sc.solver, "model_file": sc.model_file, **(wbc_overrides or {})},
+                          estimator_overrides={"model_file": sc.model_file, **(estimator_overrides or {})})
     for p in sc.pushes:
         runner.schedule_push(p.t0, (p.fx, p.fy, 0.0), p.duration)
     t_wall = time.monotonic()

@@ -219,8 +219,14 @@ class WholeBodyController:
         self.H[:] = 0.0
         self.g[:] = 0.0
         self.H[np.diag_indices(self.n)] = 2.0 * self.reg
-        for _name, J, drift, a_des, w in self.tasks(ref):
-            self._add_task(J, drift, a_des, w)
+        # every task's rows stacked: one J^T W J product instead of one per task
+        rows = list(self.tasks(ref))
+        J = np.vstack([t[1] for t in rows])
+        w = np.concatenate([t[4] for t in rows])
+        e = np.concatenate([t[2] - t[3] for t in rows])
+        Jw = J * w[:, None]
+        self.H[:nv, :nv] += 2.0 * J.T @ Jw
+        self.g[:nv] += 2.0 * Jw.T @ e
         # (8b): S_f (M qdd + nle - Jc^T f) = 0
         jc = np.vstack([self.frame_jacobian(fid)[0:3] for fid in self.contact_ids])  # (12, nv)
         self.jc = jc

@@ -44,15 +44,14 @@ class LegIK:
         lower, upper = m.lowerPositionLimit[qi], m.upperPositionLimit[qi]
         eye = self._eye
         for _ in range(self.iterations):
-            pin.forwardKinematics(m, d, qk)
-            pin.updateFramePlacements(m, d)
-            placement = d.oMf[fid]
+            # one pass along the leg's chain: the Jacobian call runs its forward kinematics
+            J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
+            placement = pin.updateFramePlacement(m, d, fid)
             rot = placement.rotation
             err_ang = heading.T @ (rot @ pin.log3(rot.T @ target_rot))
             residual = self._residual
             residual[0:3] = p_ref - placement.translation
             residual[3:5] = err_ang[1:3]
-            J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
             Jt = self._jt
             Jt[0:3] = J[0:3, cols]
             Jt[3:5] = (heading.T @ J[3:6, cols])[1:3]
