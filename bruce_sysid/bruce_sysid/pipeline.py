@@ -153,7 +153,8 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
     if torso_scale != 1.0:
         scales[desc.BASE_BODY] = float(torso_scale)
     say(f"optimised condition number {cond_opt:.1f} ({opt_s:.0f} s); simulating {duration:.0f} s on the hung "
-        f"true robot (leg links x {sorted(set(round(v, 2) for v in scales.values()))})")
+        f"true robot (leg links x {sorted(set(round(v, 2) for k, v in scales.items() if k != desc.BASE_BODY))}, "
+        f"torso x {scales.get(desc.BASE_BODY, 1.0):.2f})")
     t0 = time.perf_counter()
     rec = core.simulate_hung(exc, duration, scales, noise=noise, seed=seed, robot=robot)
     sim_s = time.perf_counter() - t0
