@@ -17,7 +17,7 @@ bruce_bear_driver:
     bus_timeout_s: 0.002  # per-transaction reply timeout [s]
     bus_retries: 1  # retries of a failed transaction (bounded)
     max_failed_cycles: 9  # more failed bulk cycles in a row -> damping and FAULT
-    ping_attempts: 3  # pings per motor at start-up before it counts as missing
+    ping_attempts: 3  # pings per motor (and tries of the first bulk transaction) at start-up before it counts as missing
     estop_wait_s: 30.0  # wait this long for a tripped E-stop at start-up [s]
     estop_poll_hz: 10.0  # torque_enable read rate (one motor per poll, round robin) [Hz]
     command_timeout_s: 0.02  # no fresh /joint_commands for this long -> damping [s]

@@ -58,8 +58,9 @@ def test_driver_and_sensor_nodes_on_the_fake_robot(rclpy_node, node_process, tmp
         node.create_subscription(DiagnosticArray, "/diagnostics", diag.append, reliable_qos(10))
         driver = node_process("bruce_bear_driver.node", PARAMS / "bear_driver.yaml", "-p",
                               f"port:={tmp_path / 'bear'}", "-p", "diagnostics_rate_hz:=50.0",
-                              # the fake robot shares the 2 cores with four processes: allow it late replies
-                              "-p", "bus_timeout_s:=0.01")
+                              # the fake robot shares the 2 cores with four processes: allow it late replies,
+                              # and a second of start-up pings (3 x 10 ms was seen to miss it on a loaded machine)
+                              "-p", "bus_timeout_s:=0.01", "-p", "ping_attempts:=100")
         node_process("bruce_bear_driver.sensor_node", PARAMS / "sensor_board.yaml", "-p",
                      f"port:={tmp_path / 'sensors'}")
 
@@ -70,7 +71,9 @@ def test_driver_and_sensor_nodes_on_the_fake_robot(rclpy_node, node_process, tmp
                         return {kv.key: kv.value for kv in st.values}
             return {}
 
-        assert spin_until(node, lambda: len(js) > 50 and imu and contacts, 40.0), (len(js), len(imu))
+        if not spin_until(node, lambda: len(js) > 50 and imu and contacts, 40.0):
+            code, out = driver.stop()  # say why: the driver's own log
+            pytest.fail(f"joint_states {len(js)}, imu {len(imu)}; the driver exited {code}: {out[-3000:]}")
         n0, t0 = len(js), time.monotonic()
         spin_until(node, lambda: False, 2.0)
         rate = (len(js) - n0) / (time.monotonic() - t0)

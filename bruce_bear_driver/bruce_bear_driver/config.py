@@ -33,7 +33,8 @@ DRIVER_PARAMS = (
     Param("bus_retries", "int", 1, "retries of a failed transaction (bounded)", min=0, max=10),
     Param("max_failed_cycles", "int", 9, "more failed bulk cycles in a row -> damping and FAULT", min=0,
           max=10000),
-    Param("ping_attempts", "int", 3, "pings per motor at start-up before it counts as missing", min=1, max=100),
+    Param("ping_attempts", "int", 3, "pings per motor (and tries of the first bulk transaction) at start-up before "
+          "it counts as missing", min=1, max=100),
     Param("estop_wait_s", "float", 30.0, "wait this long for a tripped E-stop at start-up [s]", min=0.0,
           max=3600.0),
     Param("estop_poll_hz", "float", 10.0, "torque_enable read rate (one motor per poll, round robin) [Hz]",

@@ -121,9 +121,13 @@ class BearDriver:
             bus.write(mid, [(Cfg.MODE, MODE_DIRECT_FORCE), (Cfg.LIMIT_I_MAX, i_lim),
                             (Cfg.WATCHDOG_TIMEOUT, int(p["motor_watchdog_us"]))], cfg=True)
         self._write_gains(np.zeros(desc.N_JOINTS), np.full(desc.N_JOINTS, p["damping_kd"]), force=True)
-        got = bus.bulk(self.ids, READ_REGS, WRITE_REGS, [(0.0, 0.0, 0.0)] * len(self.ids))
+        got = None
+        for _ in range(p["ping_attempts"]):  # start-up is not time-critical: a slow first reply is no fault
+            got = bus.bulk(self.ids, READ_REGS, WRITE_REGS, [(0.0, 0.0, 0.0)] * len(self.ids))
+            if got is not None:
+                break
         if got is None:
-            raise StartupError("the first bulk transaction failed")
+            raise StartupError(f"the first bulk transaction failed {p['ping_attempts']} times")
         # goal = present position so that enabling does not jump
         self._read(got, self.clock())
         self._set(STANDBY, "torques disabled until the controller commands")

@@ -40,7 +40,7 @@ def run(out_dir: Path, seconds: float = 20.0, params_dir=None) -> dict:
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     drv = subprocess.Popen([sys.executable, "-m", "bruce_bear_driver.node", "--ros-args", "--params-file",
                             str(params / "bear_driver.yaml"), "-p", f"port:={link / 'bear'}", "-p",
-                            "diagnostics_rate_hz:=1.0", "-p", "bus_timeout_s:=0.01"],
+                            "diagnostics_rate_hz:=1.0", "-p", "bus_timeout_s:=0.01", "-p", "ping_attempts:=100"],
                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     rclpy.init()
     node = Node("bruce_bench_bus")

@@ -68,7 +68,7 @@ def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
     if profile == "fake-hw":
         link = Path(getattr(args, "fake_dir", None) or "/tmp/bruce_fake_robot")
         # the fake answers from Python on shared cores: allow it later replies than a real chain
-        bus_args += ["-p", f"port:={link / 'bear'}", "-p", "bus_timeout_s:=0.01"]
+        bus_args += ["-p", f"port:={link / 'bear'}", "-p", "bus_timeout_s:=0.01", "-p", "ping_attempts:=100"]
         sensor_args += ["-p", f"port:={link / 'sensors'}"]
     specs.append(node_spec("sensor_board", "bruce_bear_driver.sensor_node", args.params, ros_args=sensor_args))
     specs.append(node_spec("bear_driver", "bruce_bear_driver.node", args.params, ros_args=bus_args))

@@ -10,6 +10,9 @@ ESTIMATOR_PARAMS = (
     Param("orientation_gain", "float", 0.5, "accelerometer correction of the attitude [1/s] "
           "(time constant of the tilt convergence = 1/gain)", min=0.0, max=100.0),
     Param("gyro_bias_gain", "float", 0.05, "integral gain of the gyro-bias estimate [1/s^2]", min=0.0, max=10.0),
+    Param("accel_compensation_tc", "float", 0.0, "the attitude correction uses the specific force minus the "
+          "base acceleration from the leg kinematics, low-passed with this time constant; 0 = off (f taken as "
+          "gravity) [s]", min=0.0, max=1.0),
     Param("accel_gate", "float", 3.0, "skip the attitude correction when |f| differs from g by more "
           "than this [m/s^2]", min=0.0, max=50.0),
     Param("init_samples", "int", 50, "samples of specific force averaged for the initial attitude", min=1,

@@ -103,6 +103,8 @@ class ComplementaryEstimator:
         self._init_accel: list[np.ndarray] = []
         self.last_input_time: float | None = None
         self.slip_samples = 0  # samples whose kinematic velocity was down-weighted by the slip gate
+        self._v_kin_prev: np.ndarray | None = None
+        self._acc_kin = np.zeros(3)  # low-passed world base acceleration from the leg kinematics
 
     # -------------------------------------------------------------------
     def update(self, s: EstimatorSample) -> StateEstimate:
@@ -185,9 +187,12 @@ class ComplementaryEstimator:
         omega_body = s.gyro - self.gyro_bias
         self._omega_body = omega_body
         correction = np.zeros(3)
-        norm = math.sqrt(s.accel @ s.accel)
+        f = s.accel
+        if p["accel_compensation_tc"] > 0.0:  # walking accelerates the body: take that out of f first
+            f = f - rot.T @ self._acc_kin
+        norm = math.sqrt(f @ f)
         if abs(norm - GRAVITY) < p["accel_gate"] and norm > 1e-6:
-            measured = s.accel / norm  # up direction in the body frame (specific force at rest)
+            measured = f / norm  # up direction in the body frame (specific force at rest)
             predicted = rot[2, :]  # world z in the body frame = R^T e_z
             error = cross(measured, predicted)
             correction = p["orientation_gain"] * error
@@ -253,6 +258,7 @@ class ComplementaryEstimator:
             st.base_linvel = st.base_linvel + acc * dt
         stance = [side for side in SIDES if self.anchors[side] is not None]
         if not stance:
+            self._v_kin_prev = None  # no kinematic velocity to differentiate across a flight phase
             return
         if len(stance) == 1:
             side = stance[0]
@@ -265,6 +271,11 @@ class ComplementaryEstimator:
             v_r = 0.5 * (self._pts_vel[a][ia] + self._pts_vel[b][ib])
             anchor = 0.5 * (self.anchors[a] + self.anchors[b])
         v_kin = -(rot @ (cross(self._omega_body, r) + v_r))
+        tc = p["accel_compensation_tc"]
+        if tc > 0.0 and dt > 0:
+            if self._v_kin_prev is not None:
+                self._acc_kin += (dt / (tc + dt)) * ((v_kin - self._v_kin_prev) / dt - self._acc_kin)
+            self._v_kin_prev = v_kin
         r_w = rot @ r
         p_kin = anchor - r_w
         kv = min(1.0, p["velocity_gain"] * dt) if dt > 0 else 1.0
