@@ -238,3 +238,28 @@ def test_slip_gate_bounds_the_correction_of_a_sliding_foot_and_leaves_small_inno
     assert gated < 0.2 * ungated
     # an innovation below the gate (ordinary walking) is fused exactly as without the gate
     assert _slide(0.15, 0.1, n, k) == pytest.approx(_slide(0.0, 0.1, n, k), rel=1e-12)
+
+
+def _accelerating(tc: float, accel: float = 1.0, seconds: float = 8.0) -> float:
+    """A level robot accelerating forward at ``accel`` with its stance leg consistent (the kinematic
+    velocity a t, e.g. a robot on a cart): the tilt error of the attitude estimate at the end [deg]."""
+    est = make_est(accel_compensation_tc=tc, gyro_bias_gain=0.0)  # first-order attitude dynamics
+    est.reset(base_rot=np.eye(3))
+    est._update_kinematics(sample(0.0))
+    est.anchors["l"], est._debounced["l"] = est.state.base_pos + est._pts["l"][2], 2
+    f = np.array([accel, 0.0, 9.81])  # specific force of a level body accelerating at +x
+    dt = 0.001
+    for k in range(int(seconds / dt)):
+        s = sample(k * dt, accel=f)
+        est._update_orientation(s, dt)
+        est._pts_vel["l"][2] = np.array([-accel * k * dt, 0.0, 0.0])  # v_kin = +a t
+        est._update_translation(dt, f)
+    return math.degrees(tilt_error(est.state.base_rot, np.eye(3)))
+
+
+def test_accel_compensation_keeps_the_attitude_level_while_the_body_accelerates():
+    """Uncompensated, the accelerometer's direction pulls the tilt towards atan(a / g) (5.8 deg at
+    1 m/s^2; 1 - e^-4 of it after 8 s at gain 0.5); with the kinematic acceleration taken out it stays level."""
+    plain = _accelerating(0.0)
+    assert plain == pytest.approx(math.degrees(math.atan(1.0 / 9.81)) * (1 - math.exp(-0.5 * 8.0)), rel=0.1)
+    assert _accelerating(0.005) < 0.1 * plain
