@@ -37,6 +37,7 @@ bruce_wbc:
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]
     tick_deadline_us: 1000.0  # a control tick longer than this counts as a deadline miss (1 kHz control) [us]
     auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)
+    shutdown_ack_timeout_s: 0.5  # on shutdown, wait this long for the last (damping) command to be acknowledged [s]
     state_timeout_s: 0.05  # RobotState older than this -> FAULT [s]
     sim_time_wall_timeout_s: 0.5  # with use_sim_time, the wall-clock RobotState watchdog uses this instead of state_timeout_s (a lockstep sim may stall under load) [s]
     plan_timeout_s: 0.05  # no FootstepPlan for this long while walking -> FAULT [s]

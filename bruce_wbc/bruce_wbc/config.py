@@ -57,6 +57,8 @@ WBC_PARAMS = (
           "(1 kHz control) [us]", min=1.0, max=1e6),
     Param("auto_stand", "bool", True, "request STANDING as soon as the estimate is valid (else wait for a "
           "SetMode request)"),
+    Param("shutdown_ack_timeout_s", "float", 0.5, "on shutdown, wait this long for the last (damping) command "
+          "to be acknowledged [s]", min=0.0, max=5.0),
     Param("state_timeout_s", "float", 0.05, "RobotState older than this -> FAULT [s]", min=0.001, max=10.0),
     Param("sim_time_wall_timeout_s", "float", 0.5, "with use_sim_time, the wall-clock RobotState watchdog uses "
           "this instead of state_timeout_s (a lockstep sim may stall under load) [s]", min=0.001, max=60.0),

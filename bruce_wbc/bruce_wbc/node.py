@@ -194,9 +194,16 @@ class WbcNode:
         self.pub_cmd.publish(c)
 
     def on_shutdown(self) -> None:
-        """Ctrl-C / SIGTERM: the last command is damping (before the drivers are stopped)."""
+        """Ctrl-C / SIGTERM: the last command is damping (before the drivers are stopped), held
+        until the subscribers acknowledged it: destroying the writer right away can drop it."""
+        from rclpy.duration import Duration
+
         if self.last_stamp is not None:
             self._command(modes.DAMPING, np.zeros(desc.N_JOINTS))
+            try:
+                self.pub_cmd.wait_for_all_acked(Duration(seconds=self.p["shutdown_ack_timeout_s"]))
+            except Exception as exc:  # noqa: BLE001 - best effort while shutting down
+                self.log.warning(f"damping command not acknowledged: {exc!r}")
 
     def _watchdog(self) -> None:
         if self.last_state_wall is None:
