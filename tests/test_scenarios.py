@@ -61,9 +61,9 @@ def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
 
 
 def test_walks_on_random_1_cm_slats_for_most_seeds():
-    """The paper's slats: random 1 cm boards at 0.3 m/s for 10 s. Measured: seeds 2 and 3 walked,
-    seed 1 falls at 7.9 s (the feet straddle slat edges, every step at the 0.18 s bound); at least two of
-    three must walk."""
+    """The paper's slats: random 1 cm boards at 0.3 m/s for 10 s. Measured with the slip-gated
+    estimator: all three seeds walk (2.8-2.9 m); before it seed 1 fell at 7.9 s (the feet straddling
+    slat edges, every step at the 0.18 s bound). At least two of three must walk."""
     walked = []
     for seed in (1, 2, 3):
         sc = Scenario(duration=10.0, commands=[(0.0, 0.3, 0.0, 0.0)], terrain="slats", terrain_height=0.01,

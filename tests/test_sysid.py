@@ -80,20 +80,29 @@ def test_identified_model_file_loads_with_the_identified_inertias(pipeline_run, 
 
 # --- floating base -------------------------------------------------------------------------------------
 def test_contact_projection_annihilates_every_contact_force():
-    """P J_c^T = 0 and P P^T = 1 for any stance (one or two feet, toe, heel or both)."""
-    fr = floating.FloatingRobot()
-    rng = np.random.default_rng(3)
+    """P J_c^T = 0 and P P^T = 1 for any stance (one or two feet, toe, heel or both), with the contact
+    points' Jacobians taken independently, by finite differences of their world positions."""
     import pinocchio as pin
 
+    fr = floating.FloatingRobot()
+    rng = np.random.default_rng(3)
+    data = fr.model.createData()
+
+    def points(q, ids):
+        pin.framesForwardKinematics(fr.model, data, q)
+        return np.concatenate([data.oMf[f].translation for f in ids])
+
+    eps = 1e-7
     for contacts in ([1, 1, 0, 0], [0, 0, 1, 1], [1, 1, 1, 1], [1, 0, 0, 1], [0, 1, 0, 0]):
         q = desc.mj_to_pin_q(fr.robot.stand_qpos)
         q[7:] += rng.normal(0, 0.2, 10)
+        ids = [f for f, c in zip(fr.point_ids, contacts) if c]
+        x0 = points(q, ids)
+        jc = np.column_stack([(points(pin.integrate(fr.model, q, eps * e), ids) - x0) / eps for e in np.eye(fr.nv)])
         p = fr.projector(q, np.array(contacts, dtype=bool))
-        jc = np.vstack([pin.getFrameJacobian(fr.model, fr.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[0:3]
-                        for fid, c in zip(fr.point_ids, contacts) if c])
-        assert np.abs(p @ jc.T).max() < 1e-10
+        assert np.abs(p @ jc.T).max() < 1e-5
         assert np.allclose(p @ p.T, np.eye(p.shape[0]), atol=1e-10)
-        assert p.shape[0] == fr.nv - np.linalg.matrix_rank(jc)
+        assert p.shape[0] == fr.nv - np.linalg.matrix_rank(jc, tol=1e-4)  # a line foot: rank 5, not 6
 
 
 def test_nominal_model_explains_noise_free_walking_without_contact_forces():
@@ -103,7 +112,7 @@ def test_nominal_model_explains_noise_free_walking_without_contact_forces():
     rec = floating.simulate_walking(str(desc.MJCF_PATH), duration=6.0, noise=False)
     fr = floating.FloatingRobot()
     data = floating.prepare(rec, decimate=2)
-    y_mat, y, _d, _ = fr.projected(*data)
+    y_mat, y, _d = fr.projected(*data)
     assert len(data[0]) > 100
     assert np.sqrt(np.mean((y_mat @ fr.psi0 - y) ** 2)) < 0.05 * np.sqrt(np.mean(y ** 2))
 

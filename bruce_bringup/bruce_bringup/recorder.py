@@ -312,13 +312,8 @@ def play_main(argv=None) -> int:
             pubs[topic].publish(data)  # serialized CDR, published as is
             n += 1
     finally:
-        from rclpy.duration import Duration
-
         for p in pubs.values():  # reliable: let the last messages be acknowledged before exiting
-            try:
-                p.wait_for_all_acked(Duration(seconds=2.0))
-            except Exception:  # noqa: BLE001 - best effort on shutdown
-                pass
+            ros_runtime.wait_acked(p, 2.0)
         print(f"bruce play: {n} messages on {len(pubs)} topics", flush=True)
         node.destroy_node()
         import rclpy

@@ -38,6 +38,7 @@ FOOT_BODIES = {s: f"ankle_pitch_link_{s}" for s in SIDES}
 IMU_SITE = "imu"
 BASE_BODY = "base_link"
 TOUCH_SENSORS = {(s, tag): f"{tag}_{s}" for s in SIDES for tag in ("toe", "heel")}
+SWITCH_ORDER = (("l", "toe"), ("l", "heel"), ("r", "toe"), ("r", "heel"))  # the foot-switch vector's order
 
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:

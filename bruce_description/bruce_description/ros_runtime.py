@@ -79,6 +79,17 @@ def run_node(node, stop: threading.Event, before_shutdown=None) -> int:
     return 0
 
 
+def wait_acked(publisher, timeout_s: float) -> bool:
+    """Wait until every reliable subscriber acknowledged what ``publisher`` sent (a node about
+    to be destroyed would otherwise drop its last messages). False on timeout or error."""
+    from rclpy.duration import Duration
+
+    try:
+        return bool(publisher.wait_for_all_acked(Duration(seconds=timeout_s)))
+    except Exception:  # noqa: BLE001 - best effort while shutting down
+        return False
+
+
 def reliable_qos(depth: int = 100):
     """Reliable, keep-last QoS of the robot's streams (a best-effort subscriber still matches)."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy

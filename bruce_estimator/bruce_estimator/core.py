@@ -279,15 +279,15 @@ class ComplementaryEstimator:
         r_w = rot @ r
         p_kin = anchor - r_w
         kv = min(1.0, p["velocity_gain"] * dt) if dt > 0 else 1.0
+        innovation = v_kin - st.base_linvel
         gate = p["slip_velocity_gate"]
         if gate > 0.0 and dt > 0:  # a stance foot that slides (or a hard touchdown): trust the IMU more
-            err = v_kin - st.base_linvel
-            n2 = err @ err
+            n2 = innovation @ innovation
             if n2 > gate * gate:
                 kv *= gate * gate / n2  # Cauchy-like weight: the correction stays bounded by gain * gate
                 self.slip_samples += 1
         kp = min(1.0, p["position_gain"] * dt) if dt > 0 else 1.0
-        st.base_linvel = st.base_linvel + kv * (v_kin - st.base_linvel)
+        st.base_linvel = st.base_linvel + kv * innovation
         st.base_pos = st.base_pos + kp * (p_kin - st.base_pos)
         # CoM height above the stance ground (the anchors' height), for omega
         com_z = st.base_pos[2] + rot[2] @ self._com_b

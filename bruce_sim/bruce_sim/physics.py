@@ -56,7 +56,6 @@ class GroundTruth:
 
 
 _DAMPING = ActuatorCommand(mode=MODE_DAMPING)
-CONTACT_ORDER = (("l", "toe"), ("l", "heel"), ("r", "toe"), ("r", "heel"))
 
 
 class SimPhysics:
@@ -84,7 +83,7 @@ class SimPhysics:
             raise RuntimeError("actuators must follow the joint order")
         self._gyro = self._sensor_slice("imu_gyro")
         self._accel = self._sensor_slice("imu_accel")
-        self._touch = [m.sensor(desc.TOUCH_SENSORS[(s, tag)]).adr[0] for s, tag in CONTACT_ORDER]
+        self._touch = [m.sensor(desc.TOUCH_SENSORS[(s, tag)]).adr[0] for s, tag in desc.SWITCH_ORDER]
         self.base_body = m.body(desc.BASE_BODY).id
         # Views into MuJoCo's buffers (valid for the life of self.data; mj_resetData writes in place).
         d = self.data

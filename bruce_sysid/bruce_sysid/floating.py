@@ -32,8 +32,6 @@ import numpy as np
 
 from bruce_description import model as desc
 
-CONTACT_ORDER = (("l", 0), ("l", 1), ("r", 0), ("r", 1))  # the sim's switches: l toe, l heel, r toe, r heel
-
 
 class FloatingRobot:
     """The full (free-flyer) Pinocchio model, its torque regressor and the contact projection."""
@@ -47,9 +45,8 @@ class FloatingRobot:
         self.psi0 = np.concatenate([self.model.inertias[j].toDynamicParameters()
                                     for j in range(1, self.model.njoints)])
         self.armature = np.asarray(self.model.armature).copy()
-        self.body_names = [desc.BASE_BODY] + [f"{self.model.names[j][:-2]}_link{self.model.names[j][-2:]}"
-                                              for j in range(2, self.model.njoints)]
-        self.point_ids = [self.robot.frame_id(desc.CONTACT_FRAMES[side][k]) for side, k in CONTACT_ORDER]
+        # the toe and heel points in the order of the foot-switch vector
+        self.point_ids = [self.robot.frame_id(f"{tag}_{side}") for side, tag in desc.SWITCH_ORDER]
 
     def regressor(self, q, v, a) -> np.ndarray:
         import pinocchio as pin
@@ -71,25 +68,15 @@ class FloatingRobot:
         rank = int(np.sum(s > 1e-9 * s[0]))
         return vt[rank:]
 
-    def projected(self, Q, V, A, TAU, C, damping=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Stacked P Y (rows x 10 n_bodies), P (S^T tau - A a), the damping columns P S^T diag(dq)
-        and the sample index of every row."""
-        ys, bs, ds, idx = [], [], [], []
-        nj = desc.N_JOINTS
-        for i, (q, v, a, tau, c) in enumerate(zip(Q, V, A, TAU, C)):
+    def projected(self, Q, V, A, TAU, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stacked P Y (rows x 10 n_bodies), P (S^T tau - A a) and the damping columns P S^T diag(dq)."""
+        ys, bs, ds = [], [], []
+        for q, v, a, tau, c in zip(Q, V, A, TAU, C):
             p = self.projector(q, c)
-            gen = np.zeros(self.nv)
-            gen[6:] = tau
-            gen -= self.armature * a
-            if damping is not None:
-                gen[6:] -= damping * v[6:]
             ys.append(p @ self.regressor(q, v, a))
-            bs.append(p @ gen)
-            dmat = np.zeros((self.nv, nj))
-            dmat[6:, :] = np.diag(v[6:])
-            ds.append(p @ dmat)
-            idx.extend([i] * p.shape[0])
-        return np.vstack(ys), np.concatenate(bs), np.vstack(ds), np.asarray(idx)
+            bs.append(p[:, 6:] @ tau - p @ (self.armature * a))
+            ds.append(p[:, 6:] * v[6:])
+        return np.vstack(ys), np.concatenate(bs), np.vstack(ds)
 
 
 @dataclass
@@ -98,7 +85,7 @@ class FloatingRecording:
     q: np.ndarray  # Pinocchio configuration (nq): base pose (quaternion xyzw) + joints
     v: np.ndarray  # Pinocchio velocity (nv): base twist in the base frame + joint rates
     tau: np.ndarray  # measured joint torques
-    contacts: np.ndarray  # (T, 4) bool, CONTACT_ORDER
+    contacts: np.ndarray  # (T, 4) bool, desc.SWITCH_ORDER
     accel: np.ndarray  # (T, 3) the IMU's specific force over the sample's control period (torso frame, at the origin)
     meta: dict = field(default_factory=dict)
 
@@ -201,12 +188,13 @@ def prepare(rec: FloatingRecording, cutoff_hz: float = 20.0, decimate: int = 10,
     return q[sel], v[sel], acc[sel], tau[sel], rec.contacts[sel]
 
 
-def identify_whole(hung, hung_data, robot: FloatingRobot, floating_data, lam: float = 1e-4,
+def identify_whole(hung, hung_data, robot: FloatingRobot, floating_rows, lam: float = 1e-4,
                    solver: str = "CLARABEL", floating_weight: float = 1.0):
     """Eq. (1) over the whole robot: the hung rows (legs; torso columns zero) stacked with the
-    contact-projected floating rows (every body), one log-det prior on all 11 pseudo-inertias, the
-    joints' viscous damping shared. Returns (psi (110, torso first), damping (10), status, condition
-    of the projected floating rows on their identifiable subspace, its rank)."""
+    contact-projected floating rows (every body; ``robot.projected(...)``), one log-det prior on all
+    11 pseudo-inertias, the joints' viscous damping shared. Returns (psi (110, torso first),
+    damping (10), status, condition of the projected floating rows on their identifiable subspace,
+    its rank)."""
     from . import core
 
     q, dq, ddq, tau = hung_data
@@ -214,7 +202,7 @@ def identify_whole(hung, hung_data, robot: FloatingRobot, floating_data, lam: fl
     gamma_h = hung.stacked(q, dq, ddq)
     a_h = np.hstack([np.zeros((gamma_h.shape[0], 10)), gamma_h, core.damping_columns(dq)])
     y_h = (tau - ddq * hung.armature).ravel()
-    y_f_mat, y_f, d_f, _idx = robot.projected(*floating_data)
+    y_f_mat, y_f, d_f = floating_rows
     a_f = np.hstack([y_f_mat, d_f])
     basis, s = core.identifiable_basis(y_f_mat)
     x, status = core.solve_regularised([(a_h, y_h, 1.0), (a_f, y_f, floating_weight)], robot.psi0, n_legs, lam,
@@ -223,9 +211,9 @@ def identify_whole(hung, hung_data, robot: FloatingRobot, floating_data, lam: fl
     return x[:n], x[n:], status, float(s[0] / s[basis.shape[1] - 1]), int(basis.shape[1])
 
 
-def projected_rmse(robot: FloatingRobot, psi: np.ndarray, floating_data, damping=None) -> float:
-    """RMS of P (Y psi + A a + B v - S^T tau): how well a model explains the walking data without
-    knowing the contact forces."""
-    y_mat, y, d, _ = robot.projected(*floating_data)
+def projected_rmse(floating_rows, psi: np.ndarray, damping=None) -> float:
+    """RMS of P (Y psi + A a + B v - S^T tau) over rows from ``FloatingRobot.projected``: how well a
+    model explains the walking data without knowing the contact forces."""
+    y_mat, y, d = floating_rows
     r = y_mat @ psi - y + (d @ damping if damping is not None else 0.0)
     return float(np.sqrt(np.mean(r ** 2)))

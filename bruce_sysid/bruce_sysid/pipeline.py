@@ -88,20 +88,25 @@ def recording_from_bag(bag: Path) -> core.Recording:
     return core.Recording(np.asarray(t), np.asarray(q), np.asarray(tau), np.asarray(dq), {"source": str(bag)})
 
 
-def evaluate(robot, recording: core.Recording, lam: float, truth: np.ndarray | None, solver: str) -> dict:
-    t, q, dq, ddq, tau = core.prepare(recording)
-    n = len(t)
-    tr, te = slice(0, int(n * 2 / 3)), slice(int(n * 2 / 3), n)
+def split(arrays, train: float = 2 / 3) -> tuple[tuple, tuple]:
+    """The first ``train`` of every array for fitting, the rest held out."""
+    k = int(len(arrays[0]) * train)
+    return tuple(x[:k] for x in arrays), tuple(x[k:] for x in arrays)
+
+
+def evaluate(robot, prepared, lam: float, truth: np.ndarray | None, solver: str) -> dict:
+    """Identify from ``core.prepare``'s (t, q, dq, ddq, tau) and score on the held-out third."""
+    train, test = split(prepared[1:])
     t0 = time.perf_counter()
-    ident = core.identify(robot, q[tr], dq[tr], ddq[tr], tau[tr], lam=lam, solver=solver)
+    ident = core.identify(robot, *train, lam=lam, solver=solver)
     solve_s = time.perf_counter() - t0
 
     def rmse(psi, damp=None):
-        e = core.predict(robot, psi, q[te], dq[te], ddq[te], damp) - tau[te]
+        e = core.predict(robot, psi, *test[:3], damp) - test[3]
         return float(np.sqrt(np.mean(e ** 2)))
 
-    basis = core.identifiable_basis(robot.stacked(q[tr], dq[tr], ddq[tr]))[0]
-    out = {"samples_train": int(tr.stop), "samples_test": int(n - tr.stop), "solve_s": round(solve_s, 2),
+    basis = core.identifiable_basis(robot.stacked(*train[:3]))[0]
+    out = {"samples_train": len(train[0]), "samples_test": len(test[0]), "solve_s": round(solve_s, 2),
            "rank": ident.rank, "n_params": int(10 * robot.n), "condition_identifiable": ident.condition,
            "solver": ident.solver, "status": ident.status, "min_pseudo_inertia_eig": ident.min_pseudo_inertia_eig,
            "physically_consistent": bool(ident.min_pseudo_inertia_eig > 0.0),
@@ -159,13 +164,14 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
     rec = core.simulate_hung(exc, duration, scales, noise=noise, seed=seed, robot=robot)
     sim_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    report, ident = evaluate(robot, rec, lam, truth, solver)
+    prepared = core.prepare(rec)
+    report, ident = evaluate(robot, prepared, lam, truth, solver)
     fit_s = time.perf_counter() - t0
     true_path = write_true_mjcf(robot, scales, out_dir / "bruce_true.xml")
     torso_psi = None
     if floating_duration > 0:
-        report["floating"], psi_whole, damp_whole = floating_stage(robot, rec, true_path, scales, floating_duration,
-                                                                   seed, lam, solver, noise, say)
+        report["floating"], psi_whole, damp_whole = floating_stage(robot, prepared[1:], true_path, scales,
+                                                                   floating_duration, seed, lam, solver, noise, say)
         torso_psi = psi_whole[:10]
         ident.psi, ident.damping = psi_whole[10:], damp_whole
         report["heldout_rmse_identified_whole"] = report["floating"]["hung_heldout_rmse_whole"]
@@ -206,7 +212,7 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
     return report
 
 
-def floating_stage(robot: core.HungRobot, hung_rec: core.Recording, true_path: Path, scales: dict, duration: float,
+def floating_stage(robot: core.HungRobot, hung_data, true_path: Path, scales: dict, duration: float,
                    seed: int, lam: float, solver: str, noise: bool, say) -> tuple[dict, np.ndarray, np.ndarray]:
     """The true robot walking a tour under the nominal controllers; the contact-projected rows
     stacked with the hung rows (floating.identify_whole); held-out errors on both."""
@@ -221,27 +227,24 @@ def floating_stage(robot: core.HungRobot, hung_rec: core.Recording, true_path: P
     t0 = time.perf_counter()
     fdata = floating.prepare(rec)
     n = len(fdata[0])
-    ftr = tuple(x[: int(n * 2 / 3)] for x in fdata)
-    fte = tuple(x[int(n * 2 / 3):] for x in fdata)
-    _t, q, dq, ddq, tau = core.prepare(hung_rec)
-    m = len(q)
-    htr = (q[: int(m * 2 / 3)], dq[: int(m * 2 / 3)], ddq[: int(m * 2 / 3)], tau[: int(m * 2 / 3)])
-    hte = (q[int(m * 2 / 3):], dq[int(m * 2 / 3):], ddq[int(m * 2 / 3):], tau[int(m * 2 / 3):])
-    psi, damp, status, cond, rank = floating.identify_whole(robot, htr, fr, ftr, lam, solver)
+    ftr, fte = split(fdata)
+    rows_tr, rows_te = fr.projected(*ftr), fr.projected(*fte)
+    htr, hte = split(hung_data)
+    psi, damp, status, cond, rank = floating.identify_whole(robot, htr, fr, rows_tr, lam, solver)
     fit_s = time.perf_counter() - t0
     truth = np.concatenate([fr.psi0[:10] * scales.get(desc.BASE_BODY, 1.0), core.true_psi(robot, scales)])
     e_h = core.predict(robot, psi[10:], *hte[:3], damp) - hte[3]
     mass = {"nominal": float(fr.psi0[0::10].sum()), "true": float(truth[0::10].sum()),
             "identified": float(psi[0::10].sum())}
-    out = {"samples": n, "rows": int(sum(fr.projector(q_, c_).shape[0] for q_, c_ in zip(fdata[0], fdata[4]))),
+    out = {"samples": n, "rows": int(len(rows_tr[1]) + len(rows_te[1])),
            "rank": rank, "condition_identifiable": cond, "status": status,
            "torso_mass": {"nominal": float(fr.psi0[0]), "true": float(truth[0]), "identified": float(psi[0])},
            "torso_com": {"nominal": (fr.psi0[1:4] / fr.psi0[0]).tolist(), "true": (truth[1:4] / truth[0]).tolist(),
                          "identified": (psi[1:4] / psi[0]).tolist()},
            "total_mass": mass,
-           "projected_heldout_rmse": {"nominal": floating.projected_rmse(fr, fr.psi0, fte),
-                                      "identified": floating.projected_rmse(fr, psi, fte, damp),
-                                      "true": floating.projected_rmse(fr, truth, fte)},
+           "projected_heldout_rmse": {"nominal": floating.projected_rmse(rows_te, fr.psi0),
+                                      "identified": floating.projected_rmse(rows_te, psi, damp),
+                                      "true": floating.projected_rmse(rows_te, truth)},
            "hung_heldout_rmse_whole": float(np.sqrt(np.mean(e_h ** 2))),
            "min_pseudo_inertia_eig": core.min_pseudo_inertia_eig(psi),
            "timing_s": {"simulate": round(sim_s, 1), "prepare_and_identify": round(fit_s, 1)}}
@@ -276,7 +279,7 @@ def compare_walking(true_model: Path, identified_model: Path, duration: float = 
 
 def fit(bag: Path, out_dir: Path, lam: float = 1e-4, solver: str = "CLARABEL") -> dict:
     robot = core.HungRobot()
-    report, ident = evaluate(robot, recording_from_bag(bag), lam, None, solver)
+    report, ident = evaluate(robot, core.prepare(recording_from_bag(bag)), lam, None, solver)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     report["model_file"] = str(write_identified_mjcf(robot, ident.psi, out_dir / "bruce_identified.xml"))

@@ -139,13 +139,6 @@ class WholeBodyController:
         return pin.getFrameVelocity(self.model, self.data, fid, LWA).vector
 
     # -------------------------------------------------------------------
-    def _add_task(self, J: np.ndarray, drift: np.ndarray, a_des: np.ndarray, w: np.ndarray) -> None:
-        """Adds ||J qdd + drift - a_des||^2_W to the qdd block of 0.5 x'Hx + g'x."""
-        Jw = J * w[:, None]
-        nv = self.nv
-        self.H[:nv, :nv] += 2.0 * J.T @ Jw
-        self.g[:nv] += 2.0 * Jw.T @ (drift - a_des)
-
     def tasks(self, ref: WbcReference):
         """Yield (name, J, drift, a_des, weight) for every active task (also used by tests)."""
         g = self.g3
@@ -219,7 +212,7 @@ class WholeBodyController:
         self.H[:] = 0.0
         self.g[:] = 0.0
         self.H[np.diag_indices(self.n)] = 2.0 * self.reg
-        # every task's rows stacked: one J^T W J product instead of one per task
+        # every task ||J qdd + drift - a_des||^2_W, rows stacked: one J^T W J product for all
         rows = list(self.tasks(ref))
         J = np.vstack([t[1] for t in rows])
         w = np.concatenate([t[4] for t in rows])

@@ -196,14 +196,10 @@ class WbcNode:
     def on_shutdown(self) -> None:
         """Ctrl-C / SIGTERM: the last command is damping (before the drivers are stopped), held
         until the subscribers acknowledged it: destroying the writer right away can drop it."""
-        from rclpy.duration import Duration
-
         if self.last_stamp is not None:
             self._command(modes.DAMPING, np.zeros(desc.N_JOINTS))
-            try:
-                self.pub_cmd.wait_for_all_acked(Duration(seconds=self.p["shutdown_ack_timeout_s"]))
-            except Exception as exc:  # noqa: BLE001 - best effort while shutting down
-                self.log.warning(f"damping command not acknowledged: {exc!r}")
+            if not ros_runtime.wait_acked(self.pub_cmd, self.p["shutdown_ack_timeout_s"]):
+                self.log.warning("the damping command was not acknowledged in time")
 
     def _watchdog(self) -> None:
         if self.last_state_wall is None:

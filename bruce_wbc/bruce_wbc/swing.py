@@ -62,9 +62,7 @@ class SwingTrajectory:
     def update_plan(self, t: float, target_xy, t_end: float, landing_z: float) -> None:
         """Regenerate from the current reference state when the foothold or T* changed."""
         target = np.array([target_xy[0], target_xy[1], landing_z + self.landing_offset])
-        if (self.target is not None and abs(t_end - self.t_end) < 1e-6
-                and max(abs(target[0] - self.target[0]), abs(target[1] - self.target[1]),
-                        abs(target[2] - self.target[2])) <= 1e-6):
+        if self.target is not None and abs(t_end - self.t_end) < 1e-6 and np.abs(target - self.target).max() <= 1e-6:
             return
         p, v, a = self.evaluate(t) if self._xy is not None else self.state
         remaining = max(t_end - t, 1e-3)
