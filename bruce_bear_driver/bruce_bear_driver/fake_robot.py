@@ -2,9 +2,10 @@
 that the whole graph runs "on hardware" (bruce-bear-driver + bruce-sensor-board) without one.
 
 Two pseudo-terminals, linked at ``--link-dir`` as ``bear`` and ``sensors``. A 1 kHz real-time
-loop: motor registers -> each motor's direct-force law in motor space -> joint torques through
-the transmission -> SimPhysics step -> present position/velocity/iq back into the registers,
-and one sensor frame on the sensing-board pty. No rclpy.
+loop: motor registers -> each motor's control law in motor space (the fake BEAR's, with its
+E-stop latch, limits and watchdog: fake_bus.py) -> joint torques through the transmission ->
+SimPhysics step -> present position/velocity/iq back into the registers, and one sensor frame
+on the sensing-board pty. No rclpy.
 """
 
 from __future__ import annotations
@@ -21,14 +22,14 @@ import numpy as np
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_description.params import load_node_params
 
-from .fake_bus import FakeBearChain, Faults, PtyServer, sensor_frame
+from .fake_bus import FORCE_GAIN_UNITS, FakeBearChain, Faults, PtyServer, sensor_frame
 from .protocol import Stat
 from .transmission import Transmission
 
 
 class FakeRobot:
     def __init__(self, params_dir: Path | None = None, faults: Faults | None = None, seed: int = 0,
-                 sim_overrides: dict | None = None, sim=None):
+                 sim_overrides: dict | None = None, sim=None, force_gain_unit: str = "torque"):
         if sim is None:
             from bruce_sim.config import NODE_NAME as SIM
             from bruce_sim.config import SIM_PARAMS
@@ -38,7 +39,7 @@ class FakeRobot:
             sim = SimPhysics(load_node_params(SIM, SIM_PARAMS, path, sim_overrides))
         self.sim = sim
         self.tx = Transmission()
-        self.chain = FakeBearChain(faults=faults, seed=seed)
+        self.chain = FakeBearChain(faults=faults, seed=seed, force_gain_unit=force_gain_unit)
         self._write_state()
         self.bus = PtyServer(self.chain)
         self.s_master, self.s_slave = os.openpty()
@@ -46,6 +47,7 @@ class FakeRobot:
         tty.setraw(self.s_slave)
         self.sensor_port = os.ttyname(self.s_slave)
         self.seq = 0
+        self.period = self.sim.params["physics_dt"] * self.sim.substeps
         self._stop = threading.Event()
         self.steps = 0
 
@@ -63,9 +65,10 @@ class FakeRobot:
         """One 1 ms control period of the robot."""
         chain, tx = self.chain, self.tx
         with chain.lock:
+            chain.tick(self.period)
             s = self.sim.sensors()
             b, db = tx.motor_position(s.q), tx.motor_velocity(s.dq)
-            tau_m = np.array([chain.motors[mid].torque(chain.kt, b[k], db[k])
+            tau_m = np.array([chain.torque(chain.motors[mid], b[k], db[k])
                               for k, mid in enumerate(sorted(chain.motors))])
             tau = tx.joint_torque(tau_m)
             self.sim.set_command(ActuatorCommand(MODE_DIRECT_FORCE, np.zeros(10), np.zeros(10), tau,
@@ -83,7 +86,7 @@ class FakeRobot:
     def run(self, stop: threading.Event | None = None, duration: float | None = None) -> None:
         stop = stop or self._stop
         self.bus.start()
-        period = self.sim.params["physics_dt"] * self.sim.substeps
+        period = self.period
         t_next = time.monotonic()
         t_end = None if duration is None else t_next + duration
         while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
@@ -114,8 +117,11 @@ def main(argv=None) -> int:
     ap.add_argument("--corrupt-rate", type=float, default=0.0, help="fraction of BEAR replies with a bad checksum")
     ap.add_argument("--drop-rate", type=float, default=0.0, help="fraction of BEAR replies not sent")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--force-gain-unit", choices=FORCE_GAIN_UNITS, default="torque",
+                    help="unit of the fake BEARs' direct-force loop output (undocumented on the real one)")
     args = ap.parse_args(argv)
-    robot = FakeRobot(args.params, Faults(corrupt_rate=args.corrupt_rate, drop_rate=args.drop_rate), args.seed)
+    robot = FakeRobot(args.params, Faults(corrupt_rate=args.corrupt_rate, drop_rate=args.drop_rate), args.seed,
+                      force_gain_unit=args.force_gain_unit)
     args.link_dir.mkdir(parents=True, exist_ok=True)
     for name, port in (("bear", robot.bus.port), ("sensors", robot.sensor_port)):
         link = args.link_dir / name
