@@ -3,9 +3,11 @@
 Right leg, motor positions b = (b1..b5) after the homing offsets (bruce_robot.md):
   hip yaw = -b1, hip pitch = (b2 - b3)/2, hip roll = -(b2 + b3)/2, knee = -b4, ankle = b4 + b5
 The left leg flips the knee and ankle signs. q = A b, dq = A db; power balance gives
-tau_motor = A^T tau_joint (and tau_joint = A^-T tau_motor). Joint PD gains K map to the
-motor-space stiffness A^T K A; its diagonal goes to the BEAR's own loop and the
-off-diagonal remainder is added by the driver as feed-forward (exact overall).
+tau_motor = A^T tau_joint (and tau_joint = A^-T tau_motor), and iq = tau_motor / Kt.
+
+The commanded joint stiffness and damping do not go through the BEAR's force-mode gains
+(their output unit is not documented, see driver.py): the driver evaluates the joint PD
+law itself and sends it, with the feed-forward, as one motor torque, i.e. as iq.
 """
 
 from __future__ import annotations
@@ -58,12 +60,6 @@ class Transmission:
 
     def joint_torque(self, tau_m: np.ndarray) -> np.ndarray:
         return self.A_inv.T @ np.asarray(tau_m)
-
-    def motor_gains(self, k_joint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Motor-space stiffness A^T diag(k) A split into (diagonal vector, off-diagonal matrix)."""
-        full = self.A.T @ (np.asarray(k_joint)[:, None] * self.A)
-        diag = np.diag(full).copy()
-        return diag, full - np.diag(diag)
 
     # current -------------------------------------------------------------------------------------
     def iq(self, tau_m: np.ndarray) -> tuple[np.ndarray, int]:
