@@ -14,9 +14,10 @@ import numpy as np
 from bruce_bear_driver.config import DRIVER_PARAMS
 from bruce_bear_driver.config import NODE_NAME as DRIVER
 from bruce_bear_driver.driver import BearDriver
-from bruce_bear_driver.fake_bus import Faults, SensorFrameParser
+from bruce_bear_driver.fake_bus import Faults
 from bruce_bear_driver.fake_robot import FakeRobot
 from bruce_bear_driver.protocol import BearBus
+from bruce_bear_driver.sensor_board import SensorFrameParser
 from bruce_description.params import load_node_params
 
 
@@ -29,8 +30,10 @@ class HardwareLoop:
         self.robot.bus.start()
         path = None if params_dir is None else f"{params_dir}/bear_driver.yaml"
         p = load_node_params(DRIVER, DRIVER_PARAMS, path, driver_overrides)
-        self.port = serial.Serial(self.robot.bus.port, p["baud"], timeout=0.0005)
-        self.bus = BearBus(self.port, timeout_s=p["bus_timeout_s"], retries=p["bus_retries"])
+        self.port = serial.Serial(self.robot.bus.port, p["baud"], timeout=min(0.0005, p["bus_timeout_s"]),
+                                  write_timeout=p["write_timeout_s"])
+        self.bus = BearBus(self.port, timeout_s=p["bus_timeout_s"], retries=p["bus_retries"],
+                           write_timeout_s=p["write_timeout_s"])
         self.driver = BearDriver(self.bus, p, clock=lambda: self._sim.time)
         self.driver.startup(estop_wait_s=0.0)
         self.sensor_parser = SensorFrameParser()
@@ -73,9 +76,9 @@ class HardwareLoop:
         self.robot.close()
 
 
-def attach(runner, faults: Faults | None = None, params_dir=None) -> HardwareLoop:
+def attach(runner, faults: Faults | None = None, params_dir=None, driver_overrides: dict | None = None) -> HardwareLoop:
     """Put an InprocRunner's robot behind the fake bus."""
-    loop = HardwareLoop(runner.sim, faults, params_dir)
+    loop = HardwareLoop(runner.sim, faults, params_dir, driver_overrides)
     os.set_blocking(loop.robot.s_slave, False)
     runner.sim = loop
     return loop
