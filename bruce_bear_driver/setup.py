@@ -20,6 +20,7 @@ setup(
             "bruce-bear-driver = bruce_bear_driver.node:main",
             "bruce-sensor-board = bruce_bear_driver.sensor_node:main",
             "bruce-fake-robot = bruce_bear_driver.fake_robot:main",
+            "bruce-bear-check = bruce_bear_driver.check:main",
         ],
     },
 )
