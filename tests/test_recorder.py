@@ -7,6 +7,7 @@ import sys
 import textwrap
 import threading
 import time
+import uuid
 
 import pytest
 
@@ -115,7 +116,8 @@ KILL_N = 5000  # 5 s at 1 kHz
 PROGRESS_EVERY = 100
 STATUS_EVERY = 50
 
-# the index in position[0], the wall time of publishing in the stamp; waits for `n_recorders`
+# the index in position[0], the wall time of publishing in the stamp; waits for K recorders on both
+# topics; the topics under a unique prefix (other graphs on this machine may share the domain id)
 KILL_PUBLISHER = textwrap.dedent("""
     import sys, time
     import rclpy
@@ -126,9 +128,9 @@ KILL_PUBLISHER = textwrap.dedent("""
     rclpy.init()
     n = Node("stream")
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-    js = n.create_publisher(JointState, "joint_states", qos)
-    st = n.create_publisher(ControllerStatus, "controller_status", qos)
     N, K, EVERY, STATUS = (int(a) for a in sys.argv[1:5])
+    js = n.create_publisher(JointState, sys.argv[5] + "/joint_states", qos)
+    st = n.create_publisher(ControllerStatus, sys.argv[5] + "/controller_status", qos)
     t_end = time.monotonic() + 30
     while (js.get_subscription_count() < K or st.get_subscription_count() < K) and time.monotonic() < t_end:
         rclpy.spin_once(n, timeout_sec=0.05)
@@ -189,8 +191,10 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_second(ros_domain, tmp_path
     `bruce bag reindex`, and nothing else; bruce play's reader (mcap) agrees."""
     from bruce_bringup.recorder import read_bag
 
+    prefix = f"/kill_test_{uuid.uuid4().hex[:12]}"
+    js_topic, st_topic = f"{prefix}/joint_states", f"{prefix}/controller_status"
     # killed the moment its bag file exists (recording a topic nobody publishes)
-    early = _start_recorder(tmp_path / "early", "/nothing")
+    early = _start_recorder(tmp_path / "early", f"{prefix}/nothing")
     try:
         _wait(lambda: (tmp_path / "early" / "early_0.mcap").exists(), "the early recorder's bag file")
     finally:
@@ -199,11 +203,11 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_second(ros_domain, tmp_path
     assert _read_killed_bag(tmp_path / "early")[0] == []
 
     names = ("first_chunk", "mid_stream", "growing")
-    recs = {n: _start_recorder(tmp_path / n, "/joint_states", "/controller_status") for n in names}
+    recs = {n: _start_recorder(tmp_path / n, js_topic, st_topic) for n in names}
     script = tmp_path / "pub.py"
     script.write_text(KILL_PUBLISHER)
     pub = subprocess.Popen([sys.executable, str(script), str(KILL_N), str(len(names)), str(PROGRESS_EVERY),
-                            str(STATUS_EVERY)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            str(STATUS_EVERY), prefix], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     sent = [-1]
 
     def pump():
@@ -236,13 +240,12 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_second(ros_domain, tmp_path
             p.communicate(timeout=30)
     for n in names:
         msgs, reindexed = _read_killed_bag(tmp_path / n)
-        seq = [m.position[0] for topic, m in msgs if topic == "/joint_states"]
-        stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for topic, m in msgs
-                  if topic == "/joint_states"]
-        status = [m.tick_time_us for topic, m in msgs if topic == "/controller_status"]
-        assert seq, n
+        assert {topic for topic, _m in msgs} == {js_topic, st_topic}, n
+        seq = [m.position[0] for topic, m in msgs if topic == js_topic]
+        stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for topic, m in msgs if topic == js_topic]
+        status = [m.tick_time_us for topic, m in msgs if topic == st_topic]
         assert seq == [float(i) for i in range(len(seq))], n  # from the first message, none missing, in order
-        assert all(m.position[1] == 0.5 * m.position[0] for topic, m in msgs if topic == "/joint_states")
+        assert all(m.position[1] == 0.5 * m.position[0] for topic, m in msgs if topic == js_topic)
         assert status == [float(i) for i in range(0, STATUS_EVERY * len(status), STATUS_EVERY)], n
         lost_s = (t_kill[n] - stamps[-1]) * 1e-9  # every message published before the last one is in
         print(f"{n}: {len(seq)} messages, the last published {lost_s:.3f} s before the kill"

@@ -6,8 +6,9 @@ with their RIHS01 type hashes, CDR messages, the publishers' QoS in the channel 
 them, so `ros2 bag info/play` and independent readers (the `rosbags` package, Foxglove)
 open it. Messages are recorded from raw (serialized) subscriptions: nothing is decoded.
 
-A killed recorder loses at most the last chunk period (0.5 s) of messages: metadata.yaml is
-written at the start and after every chunk, chunks are closed at least every 0.5 s, and
+A killed recorder loses at most the last chunk period (0.25 s) of messages, plus whatever it had
+not received yet: metadata.yaml is written at the start and with every chunk, chunks are closed
+at least every 0.25 s (leaving a machine stall of 0.75 s before the 1 s promise breaks), and
 between chunks the file ends in a footer (a complete MCAP without summary). A kill while a
 chunk is being written leaves a partial record at the end: ``bruce bag reindex BAG``
 (``bag_main``, like ``ros2 bag reindex``) rebuilds the file's summary and index and
@@ -36,7 +37,7 @@ from bruce_description.rosenv import apply_ros_env_defaults
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
 SEPARATOR = "=" * 80
-CHUNK_PERIOD_S = 0.5  # a chunk is closed and on disk at least this often: the most a SIGKILL loses
+CHUNK_PERIOD_S = 0.25  # a chunk is closed and on disk at least this often: the most a SIGKILL loses
 CHUNK_SIZE = 1 << 20  # ... or once it holds this many bytes
 MESSAGE_RECORD_OVERHEAD = 31  # bytes of an MCAP Message record besides its data
 DISCOVER_PERIOD_S = 1.0  # topics rediscovered this often
