@@ -266,6 +266,25 @@ def test_record_refuses_an_existing_output(tmp_path):
         "metadata.yaml"]
 
 
+def test_sighup_finishes_the_bag(ros_domain, tmp_path):
+    """The terminal of `bruce record` closed: the bag is finished (summary written) as on Ctrl-C."""
+    from mcap.reader import make_reader
+
+    bag = tmp_path / "hup"
+    rec = _start_recorder(bag, f"/hup_test_{uuid.uuid4().hex[:12]}/nothing")
+    try:
+        _wait(lambda: (bag / "metadata.yaml").exists(), "the bag")
+        rec.send_signal(signal.SIGHUP)
+        out, _ = rec.communicate(timeout=KILL_TIMEOUT_S)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.communicate(timeout=KILL_TIMEOUT_S)
+    assert rec.returncode == 0, out
+    with open(bag / "hup_0.mcap", "rb") as fh:
+        assert make_reader(fh).get_summary() is not None
+
+
 def _string_cdr(text: str) -> bytes:
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String

@@ -22,6 +22,7 @@ import importlib
 import io
 import os
 import re
+import signal
 import struct
 import sys
 import time
@@ -390,6 +391,7 @@ def record_main(argv=None) -> int:
     from bruce_description import ros_runtime
 
     stop = ros_runtime.init([])
+    signal.signal(signal.SIGHUP, lambda _s, _f: stop.set())  # the terminal closed: finish the bag too
     from rclpy.node import Node
 
     node = Node("bruce_record")
