@@ -130,13 +130,20 @@ def test_floating_stage_identifies_the_torso_the_hung_robot_hides(pipeline_run):
     assert f["min_pseudo_inertia_eig"] > 0 and r["physically_consistent"]
 
 
-def test_identified_model_walks_the_true_robot_better_than_the_nominal(pipeline_run):
-    """Closing the loop (eq. 1's purpose): the true robot (torso +20 %, legs +-10 %) walking the paper's
-    pushes; the controllers on the identified model track the velocity better than on the nominal one.
-    Measured with the full pipeline: velocity error 0.045 (nominal) -> 0.010 (identified; true model
-    0.009) m/s."""
+def test_identified_model_holds_the_true_robot_better_than_the_nominal(pipeline_run):
+    """Closing the loop (eq. 1's purpose) where the outcome is decided by physics, not by rounding: the true
+    robot (torso +20 %, legs +-10 %) standing under the controllers on each model. The mass the nominal
+    model lacks sags the CoM until the height task makes it up; the identified model removes most of that.
+    Measured (in-process, 500 Hz): CoM height error nominal 5.28 mm, identified 0.43 mm, true model 0.13 mm,
+    the same to 1e-11 under the native (AVX-512) and the Haswell OpenBLAS kernels. The paper's push walk on
+    the true robot is kept as a no-fall check: its velocity error is chaotic (it moves with the seed and the
+    BLAS kernel by as much as the model changes it; `bruce sysid run --walk` reports it over three seeds)."""
     _out, r = pipeline_run
-    cmp = pipeline.compare_walking(r["true_model_file"], r["model_file"], include_true=False)
-    nominal, ident = cmp["nominal_model"], cmp["identified_model"]
-    assert not ident["fell"]
-    assert ident["vel_error_mps"] < 0.5 * nominal["vel_error_mps"], cmp
+    st = r["standing_comparison"]
+    nominal, ident, true = (st[k]["com_height_error_mm"] for k in ("nominal_model", "identified_model", "true_model"))
+    assert nominal > 3.0, st  # the model error is visible at all
+    assert abs(ident) < 0.25 * abs(nominal), st
+    assert abs(ident - true) < 1.0, st
+    assert not any(v["fell"] for v in st.values()), st
+    walk = pipeline.compare_walking(r["true_model_file"], r["model_file"], include_true=False)
+    assert not walk["identified_model"]["fell"] and not walk["nominal_model"]["fell"], walk

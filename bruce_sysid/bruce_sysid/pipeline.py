@@ -194,9 +194,13 @@ def run(out_dir: Path, duration: float = 30.0, period: float = 4.0, harmonics: i
         "model_file": str(model_path), "true_model_file": str(true_path),
         "not_identifiable_hung": "the torso (fixed in the hung experiment): the floating-base stage identifies it",
     })
+    say("closing the loop: the true robot standing, nominal vs identified model")
+    report["standing_comparison"] = compare_standing(true_path, model_path)
+    for k, v in report["standing_comparison"].items():
+        say(f"  {k}: CoM height error {v['com_height_error_mm']:.2f} mm")
     if walk:
-        say("closing the loop: the true robot walking the push scenario, nominal vs identified model")
-        report["walking_comparison"] = compare_walking(true_path, model_path)
+        say("closing the loop: the true robot walking the push scenario, nominal vs identified model (3 seeds)")
+        report["walking_comparison"] = compare_walking(true_path, model_path, seeds=(0, 1, 2))
         for k, v in report["walking_comparison"].items():
             say(f"  {k}: {'FELL' if v['fell'] else 'upright'}, velocity error {v['vel_error_mps']:.3f} m/s, max tilt "
                 f"{v['max_tilt_deg']:.1f} deg, swing error p50 {v['swing_err_mm_p50']:.1f} / p99 "
@@ -256,24 +260,62 @@ def floating_stage(robot: core.HungRobot, hung_data, true_path: Path, scales: di
     return out, psi, damp
 
 
+def _controller_runs(include_true: bool, identified_model: Path, true_model: Path) -> list:
+    runs = [("nominal_model", ""), ("identified_model", str(identified_model))]
+    if include_true:
+        runs.append(("true_model", str(true_model)))
+    return runs
+
+
+def compare_standing(true_model: Path, identified_model: Path, duration: float = 3.0, settle: float = 1.0,
+                     include_true: bool = True) -> dict:
+    """Closing the loop at a stable equilibrium: the true (perturbed) robot standing under the controllers on
+    the nominal, the identified and the true model (in-process, sensor noise on). A mass the model lacks is a
+    force the inverse dynamics does not produce, so the CoM sags until the height task's PD makes it up
+    (about dm g / (m Kp)): the mean CoM height error after ``settle`` s measures the model error directly.
+    Standing is not chaotic, so the figure does not depend on floating-point rounding (the BLAS kernel),
+    unlike a walking run's velocity."""
+    from bruce_bringup.inproc import InprocRunner
+
+    out = {}
+    for name, ctrl in _controller_runs(include_true, identified_model, true_model):
+        r = InprocRunner(sim_overrides={"model_file": str(true_model), "sensor_noise": True},
+                         wbc_overrides={"model_file": ctrl}, estimator_overrides={"model_file": ctrl})
+        err = []
+        while r.sim.time < duration and not r.log.fell:
+            r.tick()
+            if r.sim.time >= settle and r.stand_ref is not None:
+                err.append(r.stand_ref.com_pos[2] - r.wbc.com[2])  # what the controller sees: reference - CoM
+        out[name] = {"fell": r.log.fell, "com_height_error_mm": 1e3 * float(np.mean(err)),
+                     "max_tilt_deg": float(max(r.log.tilt))}
+    return out
+
+
 def compare_walking(true_model: Path, identified_model: Path, duration: float = 10.0,
-                    include_true: bool = True) -> dict:
-    """Closing the loop: the true (perturbed) robot walking the paper's push scenario with the
-    controllers on the nominal model, on the identified one and on the true one (the bound;
-    in-process, sensor noise on)."""
+                    include_true: bool = True, seeds=(0,)) -> dict:
+    """Closing the loop while walking: the true (perturbed) robot walking the paper's push scenario with the
+    controllers on the nominal model, on the identified one and on the true one (the bound; in-process,
+    sensor noise on), one run per seed. The velocity error of one run is chaotic (it moves with the BLAS
+    kernel's rounding and the seed by about as much as the model changes it): report it per seed, decide on
+    the standing comparison."""
     from bruce_bringup.cli import _demo_pushes
     from bruce_bringup.scenario import Scenario, metrics, run_inproc
 
     out = {}
-    runs = [("nominal_model", ""), ("identified_model", str(identified_model))]
-    if include_true:
-        runs.append(("true_model", str(true_model)))
-    for name, ctrl in runs:
-        sc = Scenario(duration=duration, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=_demo_pushes(), sensor_noise=True,
-                      sim_model_file=str(true_model), model_file=ctrl)
-        m = metrics(sc, run_inproc(sc))
-        out[name] = {k: m[k] for k in ("fell", "vel_error_mps", "max_tilt_deg", "swing_err_mm_p50", "swing_err_mm_p99",
-                                       "steps")}
+    for name, ctrl in _controller_runs(include_true, identified_model, true_model):
+        rows = []
+        for seed in seeds:
+            sc = Scenario(duration=duration, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=_demo_pushes(),
+                          sensor_noise=True, sim_model_file=str(true_model), model_file=ctrl, seed=seed)
+            m = metrics(sc, run_inproc(sc))
+            rows.append({k: m[k] for k in ("fell", "vel_error_mps", "max_tilt_deg", "swing_err_mm_p50",
+                                           "swing_err_mm_p99", "steps")})
+        out[name] = {"fell": any(r["fell"] for r in rows),
+                     "vel_error_mps": float(np.mean([r["vel_error_mps"] for r in rows])),
+                     "max_tilt_deg": max(r["max_tilt_deg"] for r in rows),
+                     "swing_err_mm_p50": float(np.mean([r["swing_err_mm_p50"] for r in rows])),
+                     "swing_err_mm_p99": float(np.mean([r["swing_err_mm_p99"] for r in rows])),
+                     "per_seed": rows}
     return out
 
 
