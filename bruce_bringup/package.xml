@@ -10,6 +10,9 @@
   <exec_depend>bruce_msgs</exec_depend>
   <exec_depend>bruce_description</exec_depend>
   <exec_depend>bruce_sim</exec_depend>
+  <exec_depend>bruce_estimator</exec_depend>
+  <exec_depend>bruce_planner</exec_depend>
+  <exec_depend>bruce_wbc</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -19,6 +19,7 @@ setup(
         "console_scripts": [
             "bruce = bruce_bringup.cli:main",
             "bruce-hold = bruce_bringup.hold_node:main",
+            "bruce-control = bruce_bringup.control_container:main",
         ],
     },
 )

@@ -7,6 +7,7 @@
   <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

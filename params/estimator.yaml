@@ -15,8 +15,8 @@ bruce_estimator:
     position_gain: 20.0  # pull of the base position to the stance-leg kinematics [1/s]
     contact_debounce_on: 2  # samples a foot switch must stay closed to count as contact
     contact_debounce_off: 2  # samples a foot must stay open to count as lifted
-    input_timeout_s: 0.05  # no joint/IMU input for this long -> state invalid [s]
-    sim_time_wall_timeout_s: 0.5  # with use_sim_time (a lockstep sim may stall under load), the wall-clock input watchdog uses this instead of input_timeout_s [s]
+    input_timeout_s: 0.05  # no joint input for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock) -> state invalid [s]
     max_dt: 0.05  # larger gaps between samples are not integrated over [s]
     min_com_height: 0.1  # lower bound of the CoM height used for omega [m]
-    odom_decimation: 10  # publish /odom every N estimates
+    odom_decimation: 10  # publish /odom every N published estimates
+    composed_state_rate_hz: 100.0  # in bruce-control (the controller in the same process takes every estimate) /robot_state is published at this rate of the robot's time, on its multiples; a stand-alone estimator publishes every estimate [Hz]

@@ -2,10 +2,11 @@
 bruce_sim:
   ros__parameters:
     physics_dt: 0.0005  # physics step [s]
-    publish_rate_hz: 1000.0  # sensor publish / control rate [Hz]
+    clock_rate_hz: 100.0  # /clock publish rate [Hz] (the nodes stamp their outputs with the state's time; /clock serves timers, watchdogs and tools, and each message costs every use_sim_time node)
     time_mode: "realtime"  # realtime: paced to the wall clock; lockstep: waits for the command of each tick
     lockstep_timeout_s: 0.1  # wall time to wait for a tick's command before advancing anyway (counted)
     wait_for_first_command: true  # hold time at 0 (robot in its start pose, sensors published) until the first valid command arrives, like a robot on its stand
+    start_paused: false  # start paused (sensors published at t = 0) until a /sim/step request resumes: an observer, e.g. a scenario's probe, connects before the robot's time starts
     real_time_factor: 1.0  # target sim/wall ratio in realtime mode
     settle_time_s: 1.0  # after a reset, simulate this long with the joints PD-held at the stand pose, then restart time at 0: the run starts from a settled stance
     settle_kp: 60.0  # joint stiffness of the settling hold [N m/rad]
@@ -27,6 +28,7 @@ bruce_sim:
     soft_timeconst: 0.02  # solref time constant of the soft terrain [s]
     sliding_friction: 0.4  # board-to-floor friction of the sliding terrain
     contact_force_threshold: 2.0  # foot switch closes above this normal force [N]
+    imu_average: true  # the IMU reports the mean gyro and accelerometer over the control period (as a decimating IMU or the sensing board's frame average does) instead of the last physics step
     sensor_noise: false  # add encoder/IMU noise, bias and quantisation
     encoder_noise_std: 0.0005  # joint position noise [rad]
     encoder_resolution: 0.000383  # joint position quantum [rad] (14 bit)
@@ -37,5 +39,6 @@ bruce_sim:
     accel_bias_std: 0.02  # accelerometer bias, drawn once [m/s^2]
     seed: 0  # seed of the sensor noise
     publish_ground_truth: true  # publish /sim/ground_truth (never used by controllers)
+    ground_truth_rate_hz: 100.0  # /sim/ground_truth and /sim/com rate [Hz] (every n-th tick: choose a divisor of the control rate)
     diagnostics_rate_hz: 1.0  # /diagnostics rate [Hz]
     viewer: false  # open the interactive MuJoCo viewer (needs a display)

@@ -35,15 +35,17 @@ bruce_wbc:
     model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     lipm_feedforward: 1.0  # walking: feed-forward horizontal CoM acceleration k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]
-    tick_deadline_us: 1000.0  # a control tick longer than this counts as a deadline miss (1 kHz control) [us]
     auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)
     shutdown_ack_timeout_s: 0.5  # on shutdown, wait this long for the last (damping) command to be acknowledged [s]
-    state_timeout_s: 0.05  # RobotState older than this -> FAULT [s]
-    sim_time_wall_timeout_s: 0.5  # with use_sim_time, the wall-clock RobotState watchdog uses this instead of state_timeout_s (a lockstep sim may stall under load) [s]
+    state_timeout_s: 0.05  # no RobotState for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock) -> FAULT [s]
+    status_rate_hz: 20.0  # /controller_status rate [Hz] (and at every mode change)
     plan_timeout_s: 0.05  # no FootstepPlan for this long while walking -> FAULT [s]
     fall_tilt: 0.7854  # torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)
     rearm_tilt: 0.35  # a STANDING request re-arms only below this tilt [rad]
     no_contact_timeout: 0.5  # no foot contact for this long -> FALLEN [s]
     qp_fail_ticks: 5  # QP failures in a row (previous torques held) before FAULT
     settle_speed: 0.05  # walking -> standing once the CoM is slower than this [m/s]
+    idle_kp: 60.0  # IDLE: joint stiffness holding the stand posture (the BEAR start-up position gain) [N m/rad]
+    idle_kd: 1.0  # IDLE: joint damping holding the stand posture [N m s/rad]
+    stop_timeout_s: 0.15  # footstep plan stale while walking: the last step must end this long after its planned end, else FAULT [s]
     damping_kd: 1.0  # joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]

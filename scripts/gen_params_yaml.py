@@ -1,6 +1,7 @@
 """Write params/<node>.yaml from a node's schema defaults (keeps the files and the schemas in step).
 
-Usage: python scripts/gen_params_yaml.py estimator wbc ...   (the existing values are replaced by the defaults)
+Usage: python scripts/gen_params_yaml.py estimator wbc ... common   (the existing values are replaced by the
+defaults; "common" writes params/common.yaml, the graph-wide parameters)
 """
 
 from __future__ import annotations
@@ -31,15 +32,31 @@ def fmt(v) -> str:
 
 def main(names) -> None:
     for name in names:
+        if name == "common":
+            continue
         module, attr = SCHEMAS[name]
         mod = importlib.import_module(module)
         schema = getattr(mod, attr)
         node = mod.SENSOR_NODE_NAME if attr == "SENSOR_PARAMS" else mod.NODE_NAME
         lines = [f"# {node}: generated from {module}.{attr} by scripts/gen_params_yaml.py; edit values here.",
                  f"{node}:", "  ros__parameters:"]
-        lines += [f"    {p.name}: {fmt(p.default)}  # {p.description}" for p in schema]
+        lines += [f"    {p.name}: {fmt(p.default)}  # {p.description}" for p in schema if not p.shared]
         (PARAMS / f"{name}.yaml").write_text("\n".join(lines) + "\n")
         print(f"wrote params/{name}.yaml")
+    if "common" in names or not names:
+        write_common()
+
+
+def write_common() -> None:
+    from bruce_description.params import COMMON_FILE, SHARED_PARAMS
+
+    lines = ["# Graph-wide parameters: generated from bruce_description.params.SHARED_PARAMS by "
+             "scripts/gen_params_yaml.py; edit values here.",
+             "# Every node that declares one of them reads it from here (a ROS 2 wildcard section): "
+             "launch with --params-file common.yaml --params-file <node>.yaml.", "/**:", "  ros__parameters:"]
+    lines += [f"    {p.name}: {fmt(p.default)}  # {p.description}" for p in SHARED_PARAMS]
+    (PARAMS / COMMON_FILE).write_text("\n".join(lines) + "\n")
+    print(f"wrote params/{COMMON_FILE}")
 
 
 if __name__ == "__main__":

@@ -59,4 +59,7 @@ fi
 
 "$VENV/bin/python" -c "import rclpy, pinocchio, mujoco, osqp, bruce_msgs.msg, bruce_description" \
   || { echo "set-up check failed: the venv cannot import the stack" >&2; exit 1; }
+say "compiling the numba kernels (about 30 s the first time, then cached)"
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "$VENV/bin/python" "$ROOT/scripts/warm_up.py" \
+  || { echo "set-up failed: the numba kernels do not compile" >&2; exit 1; }
 say "ready: $VENV"

@@ -13,6 +13,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "params"
+
+
+def control_period() -> float:
+    """The graph's control period [s] (params/common.yaml's control_rate_hz)."""
+    from bruce_description.params import COMMON_FILE, load_params_file
+
+    return 1.0 / float(load_params_file(PARAMS / COMMON_FILE, "/**")["control_rate_hz"])
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; chosen when mujoco is first imported
@@ -67,6 +74,9 @@ class NodeProcess:
         cmd = [sys.executable, "-u", "-m", module, "--ros-args"]
         if params_file:
             cmd += ["--params-file", str(params_file)]
+            common = Path(params_file).parent / "common.yaml"  # the graph-wide values, as a launch passes them
+            if common.exists():
+                cmd += ["--params-file", str(common)]
         cmd += list(ros_args)
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                      env=dict(os.environ))

@@ -172,7 +172,8 @@ def ground_truth_run():
     est.reset(base_pos=sim.ground_truth().base_pos)  # the odometry frame starts at the robot
     stand = sim.robot.stand_joint_positions
     errs = {"ori": [], "vel": [], "com": []}
-    for k in range(10000):
+    pushes = [(3.0, [8.0, 0.0, 0.0]), (6.0, [0.0, 6.0, 0.0])]
+    while sim.time < 10.0 - 1e-9:
         t = sim.time
         a = 0.15 * math.sin(2 * math.pi * (t - 0.5)) if t > 0.5 else 0.0
         ad = 0.15 * 2 * math.pi * math.cos(2 * math.pi * (t - 0.5)) if t > 0.5 else 0.0
@@ -184,8 +185,8 @@ def ground_truth_run():
             dq[off + 1] += ad
             dq[off + 3] -= 2 * ad
             dq[off + 4] += ad
-        if k in (3000, 6000):
-            sim.apply_push([8.0 if k == 3000 else 0.0, 6.0 if k == 6000 else 0.0, 0.0], 0.1)
+        if pushes and t >= pushes[0][0] - 1e-9:
+            sim.apply_push(pushes.pop(0)[1], 0.1)
         sim.set_command(ActuatorCommand(MODE_DIRECT_FORCE, q, dq, np.zeros(10), np.full(10, 60.0), np.full(10, 1.0)))
         sim.step()
         s = sim.sensors()
@@ -201,7 +202,7 @@ def ground_truth_run():
 
 
 def test_orientation_error_below_1_deg_against_mujoco(ground_truth_run):
-    assert len(ground_truth_run["ori"]) > 9000
+    assert len(ground_truth_run["ori"]) > 0.9 * 10.0 * 500  # 10 s at the control rate (500 Hz or more)
     assert ground_truth_run["ori"].max() < 1.0
 
 

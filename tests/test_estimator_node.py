@@ -1,4 +1,5 @@
-"""bruce_estimator as a process on the sim's topics: valid estimates at the input rate; stale -> invalid."""
+"""bruce_estimator as a process on the sim's topics: valid estimates at the input rate; stale (on the robot's
+time) -> invalid."""
 
 import subprocess
 import sys
@@ -33,8 +34,24 @@ def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_p
     assert len(moving) > 100 and len(set(moving)) == len(moving)
     code, out = sim.stop()
     assert code == 0, out
+    # The robot's time is /clock: while it stands still (the sim stopped, or paused) nothing is stale...
     n = len(states)
-    assert spin_until(rclpy_node, lambda: len(states) > n and not states[-1].valid, 5.0)
+    spin_until(rclpy_node, lambda: False, 0.5)
+    assert all(s.valid for s in states[n:])
+    # ...when it moves on without joint input, the estimate goes invalid within input_timeout_s of it.
+    from rosgraph_msgs.msg import Clock
+
+    from bruce_description.rosenv import to_ros_time
+
+    clock = rclpy_node.create_publisher(Clock, "/clock", _qos(10))
+    t_last = stamps[-1]
+    ticks = iter(range(1, 1000))
+
+    def advance():
+        clock.publish(Clock(clock=to_ros_time(t_last + 0.01 * next(ticks))))  # 10 ms of robot time a call
+        return bool(states) and not states[-1].valid
+
+    assert spin_until(rclpy_node, advance, 10.0)
     assert "stale" in states[-1].reason
 
 

@@ -34,6 +34,18 @@ def test_params_files_are_complete_and_valid(node, schema, fname):
 def test_params_file_defaults_match_the_declared_defaults(node, schema, fname):
     values = load_params_file(PARAMS / fname, node)
     for p in schema:
+        if p.shared:  # graph-wide: in common.yaml, checked below
+            assert p.name not in values, f"{p.name} belongs in common.yaml"
+            continue
+        assert values[p.name] == p.default, p.name
+
+
+def test_common_file_holds_every_shared_parameter_at_its_default():
+    from bruce_description.params import COMMON_FILE, SHARED_PARAMS
+
+    values = load_params_file(PARAMS / COMMON_FILE, "/**")
+    assert set(values) == {p.name for p in SHARED_PARAMS}
+    for p in SHARED_PARAMS:
         assert values[p.name] == p.default, p.name
 
 
@@ -47,7 +59,7 @@ def test_missing_key_is_named():
 @pytest.mark.parametrize("key,value,match", [
     ("physics_dt", "fast", "expected a number"),
     ("physics_dt", -1.0, "below the minimum"),
-    ("publish_rate_hz", float("nan"), "must be finite"),
+    ("physics_dt", float("nan"), "must be finite"),
     ("terrain", "lava", "not one of"),
     ("sensor_noise", 1, "expected true/false"),
     ("seed", 1.5, "expected an integer"),

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from .conftest import PARAMS, ROOT, spin_until
+from .conftest import PARAMS, ROOT, control_period, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -92,14 +92,18 @@ def test_lockstep_waits_for_each_command_rejects_bad_ones_and_damps_when_they_st
         return len(answered) >= 400
 
     assert spin_until(rclpy_node, control, 90.0), len(answered)
-    assert spin_until(rclpy_node, lambda: int(probe.diag()[0].get("accepted_commands", 0)) >= 300, 10.0)
+    # every rejected command is counted (the diagnostics may lag the last ones by a period)
+    assert spin_until(rclpy_node, lambda: int(probe.diag()[0].get("rejected_commands", 0)) >= bad_sent, 10.0), \
+        (probe.diag(), bad_sent)
     values, message = probe.diag()
+    assert int(values["accepted_commands"]) >= 300
     assert values["lockstep_timeouts"] == "0"  # every tick waited for its command
-    assert int(values["rejected_commands"]) >= bad_sent - 1 and bad_sent >= 6
+    assert int(values["rejected_commands"]) == bad_sent and bad_sent >= 6
     assert message == "direct force"
     stamps = sorted(answered)
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
-    assert max(steps) == pytest.approx(0.001, abs=1e-6) and min(steps) == pytest.approx(0.001, abs=1e-6)
+    dt = control_period()
+    assert max(steps) == pytest.approx(dt, abs=1e-6) and min(steps) == pytest.approx(dt, abs=1e-6)
     # Commands stop: the sim advances on timeouts and its watchdog drops it into damping.
     assert spin_until(rclpy_node, lambda: probe.diag()[1] == "damping: command watchdog", 30.0), probe.diag()
     values, _ = probe.diag()
@@ -135,11 +139,12 @@ def test_push_reset_and_pause_services(rclpy_node, node_process):
     paused = call(step, StepSim.Request(pause=True, steps=0))
     t0 = paused.sim_time
     time.sleep(0.3)
-    assert call(step, StepSim.Request(pause=True, steps=0)).sim_time == pytest.approx(t0, abs=0.002)
+    dt = control_period()
+    assert call(step, StepSim.Request(pause=True, steps=0)).sim_time == pytest.approx(t0, abs=1.5 * dt)
     call(step, StepSim.Request(pause=True, steps=10))
     time.sleep(0.3)
     t1 = call(step, StepSim.Request(pause=True, steps=0)).sim_time
-    assert t1 - t0 == pytest.approx(0.010, abs=0.0015)
+    assert t1 - t0 == pytest.approx(10 * dt, abs=1.5 * dt)
     resumed = call(step, StepSim.Request(pause=False))
     assert resumed.message == "running"
     code, out = sim.stop()

@@ -200,12 +200,12 @@ def test_headless_render_writes_a_gif_or_explains_why_not(tmp_path):
         assert "MUJOCO_GL" in str(exc)
         pytest.skip(f"no OpenGL here: {exc}")
     cmd = hold(sim)
-    for _ in range(300):
+    while sim.time < 0.3 - 1e-9:
         sim.set_command(cmd)
         sim.step()
         rec.maybe_capture(sim.data)
     path = rec.save_gif(tmp_path / "stand.gif")
     rec.close()
-    assert len(rec.frames) == 7  # 0.3 s at 20 fps, first frame at t = 0.001
+    assert len(rec.frames) == 7  # 0.3 s at 20 fps, the first frame at the first tick
     assert path.stat().st_size > 1000
     assert rec.frames[0].std() > 5  # not a blank image

@@ -1,120 +1,150 @@
-"""`bruce bench perf`: the graph's performance while walking at 0.3 m/s.
+"""`bruce bench perf`: the graph as it runs (bruce-control + bruce-sim), walking at 0.3 m/s with the paper's
+four pushes (12 N for 0.1 s at 2, 4, 6, 8 s: left, right, forward, backward, repeated every 10 s).
 
-  realtime  the four nodes, the sim paced to the wall clock: per-node tick p50/p99 (from their
-            status and diagnostics), the achieved control rate (commands per simulated second),
-            the sensor-to-command latency p50/p99 (the sim measures it: command arrival minus
-            the stamp of the state it answers) and the WBC's deadline misses
+  realtime  the sim paced to the wall clock at ``control_rate_hz``: commands per simulated second, the
+            sensor-to-command latency (wall clock: sensors of tick k published -> the command stamped t_k
+            received, measured by the sim), late commands (a command not there when the next tick's
+            physics starts: the robot ran that period on the previous one), the controller's callback over
+            its period (WBC deadline misses), each process's CPU share, and whether it fell
   lockstep  the same graph in lockstep: simulated / wall time
-Writes DIR/perf.json.
+per control rate (``rates``). Writes DIR/perf.json (keys: realtime / lockstep per rate) and a summary.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
+WALK_SPEED = 0.3
+PUSHES = ((0.0, 12.0, 2.0), (0.0, -12.0, 4.0), (12.0, 0.0, 6.0), (-12.0, 0.0, 8.0))  # (fx, fy, t in cycle)
+PUSH_DURATION = 0.1
+PUSH_CYCLE_S = 10.0
+STAND_S = 1.0  # standing before walking [s of sim time]
+FALL_HEIGHT = 0.2  # [m] torso below this: fallen
 
-def _measure(lockstep: bool, seconds: float, params_dir, log_dir: Path) -> dict:
+
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as fh:
+        f = fh.read().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _measure(lockstep: bool, rate: float, seconds: float, params_dir, log_dir: Path) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import Twist, Vector3
+    from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
     from bruce_description.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
-    from bruce_msgs.srv import SetMode
+    from bruce_msgs.srv import ApplyPush, SetMode
 
-    from .cli import _graph_specs
+    from .graph import GraphOptions, graph_specs
     from .launcher import Launcher
 
-    class A:
-        params = params_dir
-        viewer = hold = False
-
-    launcher = Launcher(_graph_specs(A, lockstep=lockstep), log_dir=log_dir, quiet=True)
+    opts = GraphOptions(params=params_dir, lockstep=lockstep, extra_ros_args=["-p", f"control_rate_hz:={rate}"])
+    launcher = Launcher(graph_specs(opts), log_dir=log_dir, quiet=True)
     launcher.start()
     rclpy.init()
     node = Node("bruce_bench_perf")
-    diag, status = {}, {}
+    diag, status, truth = {}, {}, {}
 
     def on_diag(arr):
         for st in arr.status:
             diag[st.name] = {kv.key: kv.value for kv in st.values}
 
+    def on_truth(m):
+        truth["t"] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        truth["z"] = m.pose.pose.position.z
+
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, reliable_qos(10))
     node.create_subscription(ControllerStatus, "controller_status", lambda m: status.__setitem__("wbc", m),
                              reliable_qos(10))
-    node.create_subscription(ControllerStatus, "planner/status", lambda m: status.__setitem__("planner", m),
-                             reliable_qos(10))
+    node.create_subscription(Odometry, "sim/ground_truth", on_truth, reliable_qos())
     pub = node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
     set_mode = node.create_client(SetMode, "controller/set_mode")
+    push = node.create_client(ApplyPush, "sim/apply_push")
+    cmd = Twist()
+    cmd.linear.x = WALK_SPEED
+
+    def spin(dt=0.01):
+        rclpy.spin_once(node, timeout_sec=dt)
+        if launcher.dead():
+            raise RuntimeError(f"node(s) {launcher.dead()} exited")
 
     def sim_vals():
-        return diag.get("bruce_sim: actuators", {})
+        return dict(diag.get("bruce_sim: actuators", {}))
 
+    out = {"control_rate_hz": rate, "mode": "lockstep" if lockstep else "realtime"}
     try:
         t_end = time.monotonic() + 120.0
-        while not (status.get("wbc") and status["wbc"].mode == 1) and time.monotonic() < t_end:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if not status.get("wbc"):
-            raise RuntimeError("no /controller_status from the WBC")
-        reached_standing = status["wbc"].mode == 1
-        while not set_mode.service_is_ready():
-            rclpy.spin_once(node, timeout_sec=0.05)
-        set_mode.call_async(SetMode.Request(mode=2))
-        cmd = Twist()
-        cmd.linear.x = 0.3
-        t_walk = time.monotonic()
-        while time.monotonic() - t_walk < 2.0:  # let the gait start before measuring
-            pub.publish(cmd)
-            rclpy.spin_once(node, timeout_sec=0.02)
-        t_end = time.monotonic() + 30.0
-        while "sim_time" not in sim_vals() and time.monotonic() < t_end:
-            pub.publish(cmd)
-            rclpy.spin_once(node, timeout_sec=0.02)
-        v0 = dict(sim_vals())
-        if "sim_time" not in v0:
-            raise RuntimeError("no diagnostics from the sim")
-        misses0 = status["wbc"].deadline_misses
-        modes_seen = {int(status["wbc"].mode)}
+        while not (status.get("wbc") and status["wbc"].mode == 1 and truth.get("t", 0.0) >= STAND_S) \
+                and time.monotonic() < t_end:
+            spin(0.05)
+        out["reached_standing"] = bool(status.get("wbc") and status["wbc"].mode == 1)
+        if not out["reached_standing"]:
+            out["wbc_reason_at_end"] = status["wbc"].reason if status.get("wbc") else "no status"
+            return out
+        while not (set_mode.service_is_ready() and push.service_is_ready()):
+            spin(0.05)
+        set_mode.call_async(SetMode.Request(mode=ControllerStatus.MODE_WALKING))
+        truth["walk_t"] = truth["t"]
+        while "sim_time" not in sim_vals():
+            spin()
+        v0, c0 = sim_vals(), {n: _cpu_seconds(p.pid) for n, p in launcher.procs.items()}
+        misses0 = int(diag.get("bruce_wbc: controller", {}).get("deadline_misses", 0))
         t0 = time.monotonic()
-        next_print = t0 + 10.0
+        pushes = [(truth["walk_t"] + k * PUSH_CYCLE_S + t, fx, fy) for k in range(int(1e3)) for fx, fy, t in PUSHES]
+        next_print, fell = t0 + 10.0, False
         while time.monotonic() - t0 < seconds:
             pub.publish(cmd)
-            rclpy.spin_once(node, timeout_sec=0.02)
-            modes_seen.add(int(status["wbc"].mode))
-            if launcher.dead():
-                raise RuntimeError(f"node(s) {launcher.dead()} exited")
+            spin(0.01)
+            if pushes and truth.get("t", 0.0) >= pushes[0][0] - 0.002:
+                _t, fx, fy = pushes.pop(0)
+                push.call_async(ApplyPush.Request(force=Vector3(x=fx, y=fy, z=0.0), duration=PUSH_DURATION))
+            if truth.get("z", 1.0) < FALL_HEIGHT:
+                fell = True
+                break
             if time.monotonic() >= next_print:
                 next_print += 10.0
-                print(f"  {'lockstep' if lockstep else 'realtime'}: {time.monotonic() - t0:.0f} s, sim "
-                      f"{sim_vals().get('sim_time')}", flush=True)
+                print(f"  {out['mode']} {rate:.0f} Hz: {time.monotonic() - t0:.0f} s, sim {truth.get('t', 0):.1f} s",
+                      flush=True)
         wall = time.monotonic() - t0
-        v1 = dict(sim_vals())
+        c1 = {n: _cpu_seconds(p.pid) for n, p in launcher.procs.items()}
+        t_diag = time.monotonic() + 2.5  # the newest 1 Hz diagnostics
+        while time.monotonic() < t_diag:
+            spin(0.05)
+        v1 = sim_vals()
+        wbc_diag = diag.get("bruce_wbc: controller", {})
+        est_diag = diag.get("bruce_estimator: state", {})
         sim_dt = float(v1["sim_time"]) - float(v0["sim_time"])
+        ticks = int(v1["ticks"]) - int(v0["ticks"])
         commands = int(v1["accepted_commands"]) - int(v0["accepted_commands"])
-        wbc, plan = status["wbc"], status.get("planner")
-        est = diag.get("bruce_estimator: state", {})
-        ticks_sim = sim_dt * 1000.0
-        out = {
-            "wall_s": round(wall, 1), "sim_s": round(sim_dt, 2), "sim_per_wall": round(sim_dt / wall, 3),
+        late = int(v1.get("late_commands", 0)) - int(v0.get("late_commands", 0))
+        misses = int(wbc_diag.get("deadline_misses", 0)) - misses0
+        wbc = status["wbc"]
+        out.update({
+            "fell": fell, "wall_s": round(wall, 1), "sim_s": round(sim_dt, 2), "sim_per_wall": round(sim_dt / wall, 3),
             "control_rate_hz_per_sim_s": round(commands / sim_dt, 1) if sim_dt > 0 else None,
-            "commands_per_wall_s": round(commands / wall, 1),
+            "commands_percent_of_rate": round(100.0 * commands / (sim_dt * rate), 2) if sim_dt > 0 else None,
             "latency_ms_p50": float(v1.get("command_latency_ms_p50", "nan")),
             "latency_ms_p99": float(v1.get("command_latency_ms_p99", "nan")),
-            "wbc_tick_us_p50": wbc.tick_time_us, "wbc_tick_us_p99": wbc.tick_time_us_p99,
-            "wbc_deadline_misses": int(wbc.deadline_misses - misses0),
-            "wbc_deadline_miss_percent": round(100.0 * (wbc.deadline_misses - misses0) / max(commands, 1), 2),
-            "wbc_mode_at_end": int(wbc.mode), "wbc_reason_at_end": wbc.reason,
-            "planner_qp_us": plan.qp_solve_time_us if plan else None,
-            "estimator_update_us_p50": float(est.get("update_us_p50", "nan")),
-            "estimator_update_us_p99": float(est.get("update_us_p99", "nan")),
+            "late_command_percent": round(100.0 * late / max(ticks, 1), 2),
+            "wbc_deadline_misses": misses, "wbc_deadline_miss_percent": round(100.0 * misses / max(ticks, 1), 2),
+            "wbc_tick_us_p50": float(wbc_diag.get("tick_us_p50", "nan")),
+            "wbc_tick_us_p99": float(wbc_diag.get("tick_us_p99", "nan")),
+            "wbc_callback_us_p50": float(wbc_diag.get("callback_us_p50", "nan")),
+            "wbc_callback_us_p99": float(wbc_diag.get("callback_us_p99", "nan")),
+            "estimator_update_us_p50": float(est_diag.get("update_us_p50", "nan")),
+            "estimator_update_us_p99": float(est_diag.get("update_us_p99", "nan")),
+            "cpu_percent": {n: round(100.0 * (c1[n] - c0[n]) / wall, 1) for n in c0},
             "sim_watchdog_trips": int(v1.get("watchdog_trips", 0)) - int(v0.get("watchdog_trips", 0)),
             "lockstep_timeouts": int(v1.get("lockstep_timeouts", 0)) - int(v0.get("lockstep_timeouts", 0)),
-            "sim_ticks": int(ticks_sim), "reached_standing": reached_standing,
-            "modes_seen": sorted(modes_seen),
-        }
+            "wbc_mode_at_end": int(wbc.mode), "wbc_reason_at_end": wbc.reason,
+        })
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -122,17 +152,29 @@ def _measure(lockstep: bool, seconds: float, params_dir, log_dir: Path) -> dict:
     return out
 
 
-def run(out_dir: Path, seconds: float = 60.0, params_dir=None) -> dict:
+def run(out_dir: Path, seconds: float = 60.0, params_dir=None, rates="500,1000") -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = {}
-    for lockstep in (False, True):
-        name = "lockstep" if lockstep else "realtime"
-        print(f"bench perf: {name} graph, walking at 0.3 m/s for {seconds:.0f} s of wall time", flush=True)
-        res[name] = _measure(lockstep, seconds, params_dir, out_dir / f"logs_{name}")
+    rate_list = [float(r) for r in str(rates).split(",")]
+    res = {"seconds": seconds, "walk_speed_mps": WALK_SPEED, "pushes": "paper's four, every 10 s", "by_rate": {}}
+    for rate in rate_list:
+        r = {}
+        for lockstep in (False, True):
+            name = "lockstep" if lockstep else "realtime"
+            print(f"bench perf: {name} graph at {rate:.0f} Hz, walking at {WALK_SPEED} m/s with pushes for "
+                  f"{seconds:.0f} s of wall time", flush=True)
+            r[name] = _measure(lockstep, rate, seconds, params_dir, out_dir / f"logs_{name}_{rate:.0f}")
+        res["by_rate"][f"{rate:.0f}"] = r
+    first = res["by_rate"][f"{rate_list[0]:.0f}"]
+    res["realtime"], res["lockstep"] = first["realtime"], first["lockstep"]  # the default rate, at the top level
     (out_dir / "perf.json").write_text(json.dumps(res, indent=2))
-    r, lk = res["realtime"], res["lockstep"]
-    print(f"bench perf: realtime {r['sim_per_wall']:.2f}x, {r['control_rate_hz_per_sim_s']} commands per sim s, "
-          f"latency p50 {r['latency_ms_p50']:.2f} / p99 {r['latency_ms_p99']:.2f} ms, WBC tick p99 "
-          f"{r['wbc_tick_us_p99']:.0f} us, deadline misses {r['wbc_deadline_miss_percent']} %; lockstep "
-          f"{lk['sim_per_wall']:.3f}x -> {out_dir / 'perf.json'}")
+    for rate, r in res["by_rate"].items():
+        rt, lk = r["realtime"], r["lockstep"]
+        if not rt.get("reached_standing"):
+            print(f"bench perf {rate} Hz: realtime never stood ({rt.get('wbc_reason_at_end')})")
+            continue
+        print(f"bench perf {rate} Hz: realtime {'FELL' if rt['fell'] else 'upright'}, "
+              f"{rt['commands_percent_of_rate']} % of the rate, latency p50 {rt['latency_ms_p50']:.2f} / p99 "
+              f"{rt['latency_ms_p99']:.2f} ms, late {rt['late_command_percent']} %, WBC misses "
+              f"{rt['wbc_deadline_miss_percent']} %, CPU {rt['cpu_percent']}; lockstep {lk.get('sim_per_wall')}x "
+              f"-> {out_dir / 'perf.json'}")
     return res

@@ -15,6 +15,9 @@
   bruce bench robustness  push impulses vs the LIPM bound, slats, speeds, mass -> DIR/robustness.json
   bruce bench perf        the graph walking: tick times, control rate, latency, misses -> DIR/perf.json
   bruce bench bus         BEAR driver node on the fake robot: cycle time, CPU, wire floor -> DIR/bus.json
+  bruce bench ros         CPU per received and published message, per type, executor and QoS -> DIR/ros.json
+  bruce bag reindex BAG   make a killed recording readable again (rebuilds its index and metadata.yaml)
+  bruce bear check --port P   read-only start-up check of a real BEAR bus (changes nothing)
 """
 
 from __future__ import annotations
@@ -27,56 +30,23 @@ from pathlib import Path
 
 from bruce_description.rosenv import apply_ros_env_defaults
 
-from .launcher import Launcher, node_spec
+from .launcher import Launcher
+
+
+def _graph_options(args, lockstep: bool, profile: str = "sim"):
+    """The launch profile's graph options from the command line (bruce_bringup.graph)."""
+    from .graph import GraphOptions
+
+    return GraphOptions(profile=profile, params=args.params, lockstep=lockstep, hold=getattr(args, "hold", False),
+                        record=getattr(args, "record", None), namespace=getattr(args, "namespace", None),
+                        remap=list(getattr(args, "remap", None) or []), viewer=getattr(args, "viewer", False),
+                        fake_dir=getattr(args, "fake_dir", None), compose=not getattr(args, "no_compose", False))
 
 
 def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
-    """The graph of a launch profile, controllers first (they are stopped first), the robot's
-    drivers last. sim: the MuJoCo node; hw: the BEAR driver and the sensing board; fake-hw:
-    those two on the MuJoCo fake robot (bruce-fake-robot). Only the drivers differ."""
-    from bruce_description.params import default_params_dir
+    from .graph import graph_specs
 
-    from .launcher import NodeSpec
-
-    hw = profile in ("hw", "fake-hw")
-    extra = []
-    if getattr(args, "namespace", None):
-        extra += ["-r", f"__ns:=/{args.namespace.strip('/')}"]
-    for r in getattr(args, "remap", None) or []:
-        extra += ["-r", r]
-    sim_time = not hw
-    hold = getattr(args, "hold", False)
-    controller = (node_spec("hold", "bruce_bringup.hold_node", args.params, use_sim_time=sim_time, ros_args=extra)
-                  if hold else node_spec("wbc", "bruce_wbc.node", args.params, use_sim_time=sim_time,
-                                         ros_args=list(extra)))
-    specs = [controller]
-    if not hold:
-        specs.append(node_spec("planner", "bruce_planner.node", args.params, use_sim_time=sim_time,
-                               ros_args=list(extra)))
-    specs.append(node_spec("estimator", "bruce_estimator.node", args.params, use_sim_time=sim_time,
-                           ros_args=list(extra)))
-    if getattr(args, "record", None):
-        specs.insert(0, NodeSpec("record", "bruce_bringup.recorder", argv=["-o", str(args.record)]
-                                 + (["--use-sim-time"] if sim_time else [])))
-    if not hw:
-        sim_args = ["-p", f"time_mode:={'lockstep' if lockstep else 'realtime'}"] + extra
-        if getattr(args, "viewer", False):
-            sim_args += ["-p", "viewer:=true"]
-        specs.append(node_spec("sim", "bruce_sim.node", args.params, ros_args=sim_args))
-        return specs
-    bus_args, sensor_args = list(extra), list(extra)
-    if profile == "fake-hw":
-        link = Path(getattr(args, "fake_dir", None) or "/tmp/bruce_fake_robot")
-        # the fake answers from Python on shared cores: allow it later replies than a real chain
-        bus_args += ["-p", f"port:={link / 'bear'}", "-p", "bus_timeout_s:=0.01", "-p", "ping_attempts:=100"]
-        sensor_args += ["-p", f"port:={link / 'sensors'}"]
-    specs.append(node_spec("sensor_board", "bruce_bear_driver.sensor_node", args.params, ros_args=sensor_args))
-    specs.append(node_spec("bear_driver", "bruce_bear_driver.node", args.params, ros_args=bus_args))
-    if profile == "fake-hw":
-        params_dir = Path(args.params) if args.params else default_params_dir()
-        specs.append(NodeSpec("fake_robot", "bruce_bear_driver.fake_robot",
-                              argv=["--link-dir", str(link), "--params", str(params_dir)]))
-    return specs
+    return graph_specs(_graph_options(args, lockstep, profile))
 
 
 # The main job's scripted tour (t_from, v_x, v_y, w_z): the paper's push experiment (0.3 m/s,
@@ -276,46 +246,28 @@ def cmd_launch(args) -> int:
     return code
 
 
+# bruce bench WHAT: the module of each benchmark and how it is called with the command line's options
+BENCHES = {
+    "sim": ("bench_sim", lambda m, a, out: m.run(out, sim_seconds=a.seconds, lockstep_seconds=a.seconds,
+                                                 params_dir=a.params)),
+    "estimator": ("bench_estimator", lambda m, a, out: m.run(out, seconds=a.seconds, params_dir=a.params)),
+    "planner": ("bench_planner", lambda m, a, out: m.run(out, seconds=min(a.seconds, 10.0), params_dir=a.params)),
+    "wbc": ("bench_wbc", lambda m, a, out: m.run(out, seconds=min(a.seconds, 6.0), params_dir=a.params)),
+    "ros": ("bench_ros", lambda m, a, out: m.run(out, seconds=min(a.seconds, 10.0))),
+    "perf": ("bench_perf", lambda m, a, out: m.run(out, seconds=min(a.seconds, 600.0), params_dir=a.params,
+                                                   rates=a.rates)),
+    "robustness": ("bench_robustness", lambda m, a, out: m.run(out, directions=a.directions, iters=a.iters,
+                                                               phases=tuple(float(x) for x in a.phases.split(",")))),
+    "bus": ("bench_bus", lambda m, a, out: m.run(out, seconds=min(a.seconds, 60.0), params_dir=a.params)),
+}
+
+
 def cmd_bench(args) -> int:
-    if args.what == "sim":
-        from . import bench_sim
+    import importlib
 
-        bench_sim.run(Path(args.out), sim_seconds=args.seconds, lockstep_seconds=args.seconds,
-                      params_dir=args.params)
-        return 0
-    if args.what == "planner":
-        from . import bench_planner
-
-        bench_planner.run(Path(args.out), seconds=min(args.seconds, 10.0), params_dir=args.params)
-        return 0
-    if args.what == "wbc":
-        from . import bench_wbc
-
-        bench_wbc.run(Path(args.out), seconds=min(args.seconds, 6.0), params_dir=args.params)
-        return 0
-    if args.what == "perf":
-        from . import bench_perf
-
-        bench_perf.run(Path(args.out), seconds=min(args.seconds, 600.0), params_dir=args.params)
-        return 0
-    if args.what == "robustness":
-        from . import bench_robustness
-
-        phases = tuple(float(x) for x in args.phases.split(","))
-        bench_robustness.run(Path(args.out), directions=args.directions, phases=phases, iters=args.iters)
-        return 0
-    if args.what == "bus":
-        from . import bench_bus
-
-        bench_bus.run(Path(args.out), seconds=min(args.seconds, 60.0), params_dir=args.params)
-        return 0
-    if args.what == "estimator":
-        from . import bench_estimator
-
-        bench_estimator.run(Path(args.out), seconds=args.seconds, params_dir=args.params)
-        return 0
-    print(f"bruce bench: unknown benchmark {args.what!r}", file=sys.stderr)
-    return 2
+    module, call = BENCHES[args.what]
+    call(importlib.import_module(f"bruce_bringup.{module}"), args, Path(args.out))
+    return 0
 
 
 def _forward(target: str):
@@ -421,11 +373,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="parameters directory (as the global --params)")
     launch.add_argument("--viewer", action="store_true")
     launch.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
+    launch.add_argument("--no-compose", action="store_true",
+                        help="estimator and WBC as separate processes (default: one process, bruce-control)")
     launch.add_argument("--log-dir", type=Path, default=None)
     launch.set_defaults(func=cmd_launch)
 
     for name, module, help_ in (("record", "recorder:record_main", "record topics into an MCAP bag (rosbag2 layout)"),
                                 ("play", "recorder:play_main", "replay a bag at its recorded timing"),
+                                ("bag", "recorder:bag_main", "bag tools: bruce bag reindex BAG (a killed recording)"),
                                 ("teleop", "teleop:main", "keyboard teleoperation on /cmd_vel"),
                                 ("status", "status:main", "one-screen live view of the graph")):
         sp = sub.add_parser(name, help=help_, add_help=False)
@@ -459,7 +414,8 @@ def build_parser() -> argparse.ArgumentParser:
     plot.set_defaults(func=cmd_plot)
 
     bench = sub.add_parser("bench", help="benchmarks with JSON output")
-    bench.add_argument("what", choices=["sim", "estimator", "planner", "wbc", "bus", "robustness", "perf"])
+    bench.add_argument("what", choices=list(BENCHES))
+    bench.add_argument("--rates", default="500,1000", help="perf: control rates to run the graph at [Hz]")
     bench.add_argument("--directions", type=int, default=8, help="robustness: push directions")
     bench.add_argument("--phases", default="0.0,0.2,0.4,0.6,0.8", help="robustness: gait phases (fractions of T_nom)")
     bench.add_argument("--iters", type=int, default=5, help="robustness: bisection iterations")
@@ -469,7 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "teleop": "teleop:main",
+FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "bag": "recorder:bag_main",
+             "teleop": "teleop:main",
              "status": "status:main"}
 
 
@@ -479,6 +436,15 @@ def main(argv=None) -> int:
     i = 0
     while i < len(argv) and argv[i].startswith("-"):
         i += 1 if "=" in argv[i] or argv[i] in ("-h", "--help") else 2
+    if i < len(argv) and argv[i] == "bear":  # bruce bear check ...: the read-only BEAR bus check
+        if argv[i + 1:i + 2] != ["check"]:
+            print("usage: bruce bear check --port PORT [--baud B] [--ids ...] (read-only: nothing is written)",
+                  file=sys.stderr)
+            return 2
+        from bruce_bear_driver import check
+
+        apply_ros_env_defaults()
+        return check.main(argv[i + 2:])
     if i < len(argv) and argv[i] in FORWARDED:
         args = build_parser().parse_args(argv[:i] + [argv[i]])
         args.rest = argv[i + 1:]

@@ -28,7 +28,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bruce_description.params import default_params_dir
+from bruce_description.params import COMMON_FILE, default_params_dir
 from bruce_description.rosenv import apply_ros_env_defaults
 
 COLOURS = ("\033[36m", "\033[33m", "\033[35m", "\033[32m", "\033[34m", "\033[31m")
@@ -79,13 +79,20 @@ class NodeSpec:
     ros_args: list[str] = field(default_factory=list)  # extra -p / -r arguments
     use_sim_time: bool = False
     argv: list[str] | None = None  # a plain (non-ROS) process: python -u -m module *argv
+    more_params_files: list[Path] = field(default_factory=list)  # a container's other nodes' files
 
     def command(self) -> list[str]:
         if self.argv is not None:
             return [sys.executable, "-u", "-m", self.module, *self.argv]
         cmd = [sys.executable, "-u", "-m", self.module, "--ros-args"]
         if self.params_file is not None:
-            cmd += ["--params-file", str(self.params_file)]
+            for f in [self.params_file, *self.more_params_files]:
+                cmd += ["--params-file", str(f)]
+            # the graph-wide values (control rate), after the nodes' files: rcl merges the "/**" sections
+            # in the order the node names first appear, so a wildcard "-p key:=value" still overrides both
+            common = Path(self.params_file).parent / COMMON_FILE
+            if common.exists():
+                cmd += ["--params-file", str(common)]
         if self.use_sim_time:
             cmd += ["-p", "use_sim_time:=true"]
         return cmd + self.ros_args

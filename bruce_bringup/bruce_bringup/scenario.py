@@ -164,7 +164,8 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
         setattr(s, name, [src[i] for i in idx if i < len(src)])
     s.touchdowns = list(lg.touchdowns)
     s.wbc_us, s.planner_us, s.swing_err = list(lg.wbc_us), list(lg.planner_us), list(lg.swing_err)
-    s.deadline_misses = int(sum(1 for u in lg.wbc_us if u > runner.wp["tick_deadline_us"]))
+    period_us = 1e6 / runner.wp["control_rate_hz"]
+    s.deadline_misses = int(sum(1 for u in lg.wbc_us if u > period_us))
     s.qp_failures = int(sum(1 for st in lg.qp_status if st != 1)) + runner.planner.qp_failures
     s.modes = modes
     s.fell = lg.fell
@@ -185,27 +186,18 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     from bruce_description import model as desc
     from bruce_description.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
-    from bruce_msgs.srv import ApplyPush, SetMode
+    from bruce_msgs.srv import ApplyPush, SetMode, StepSim
 
-    from .launcher import Launcher, node_spec
+    from .graph import GraphOptions, graph_specs
+    from .launcher import Launcher
 
-    def p(key, val):
-        return ["-p", f"{key}:={str(val).lower() if isinstance(val, bool) else val}"]
-
-    sim_args = p("time_mode", "lockstep")
-    for k, v in sc.sim_overrides().items():
-        if v != "":
-            sim_args += p(k, v)
-    model = p("model_file", sc.model_file) if sc.model_file else []
-    specs = [node_spec("wbc", "bruce_wbc.node", params_dir, use_sim_time=True, ros_args=p("solver", sc.solver) + model),
-             node_spec("planner", "bruce_planner.node", params_dir, use_sim_time=True,
-                       ros_args=p("solver", sc.solver)),
-             node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=True, ros_args=model),
-             node_spec("sim", "bruce_sim.node", params_dir, ros_args=sim_args)]
-    if record is not None:
-        from .launcher import NodeSpec
-
-        specs.insert(0, NodeSpec("record", "bruce_bringup.recorder", argv=["-o", str(record), "--quiet"]))
+    model = {"model_file": sc.model_file} if sc.model_file else {}
+    # the sim starts paused: this probe resumes it once it hears the controller and the ground truth, so it
+    # sees every mode change from the start (lockstep runs faster than discovery)
+    specs = graph_specs(GraphOptions(profile="sim", params=params_dir, lockstep=True, record=record,
+                                     sim_params={**sc.sim_overrides(), "start_paused": True},
+                                     controller_params={"solver": sc.solver, **model},
+                                     planner_params={"solver": sc.solver}))
     launcher = Launcher(specs, log_dir=log_dir, quiet=True)
     launcher.start()
     rclpy.init()
@@ -224,7 +216,7 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
 
     def on_state(m: RobotState):
         k = stamp_ns(m.header)
-        if k % 5_000_000 == 0 and m.valid:  # the ground-truth samples (every 5 ms)
+        if m.valid:  # kept until the ground truth of the same stamp arrives (or it is a second old)
             state["est"][k] = m
             match(k)
 
@@ -305,12 +297,22 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     cmd_pub = node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
     set_mode = node.create_client(SetMode, "controller/set_mode")
     push_cli = node.create_client(ApplyPush, "sim/apply_push")
+    step_cli = node.create_client(StepSim, "sim/step")
     pending_pushes = sorted(sc.pushes, key=lambda pu: pu.t0)
     requests = sorted([(t, m) for t, m in ((sc.walk_at, MODE_WALKING), (sc.stand_at, MODE_STANDING),
                                            (sc.damp_at, MODE_DAMPING)) if t is not None])
     t_wall = time.monotonic()
     next_report, last_cmd_pub = 1.0, -1.0
     try:
+        resumed = None
+        while resumed is None or not resumed.done():  # resume the sim once the probe hears the graph
+            rclpy.spin_once(node, timeout_sec=0.01)
+            if launcher.dead():
+                raise RuntimeError(f"node(s) {launcher.dead()} exited before the scenario started")
+            if time.monotonic() - t_wall > wall_timeout:
+                raise TimeoutError("the graph did not come up")
+            if resumed is None and state["wbc"] is not None and state["gt"] and step_cli.service_is_ready():
+                resumed = step_cli.call_async(StepSim.Request(pause=False))
         while True:
             rclpy.spin_once(node, timeout_sec=0.01)
             t = state["clock"]

@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence
 import yaml
 
 PARAMS_DIR_ENV = "BRUCE_PARAMS_DIR"
+COMMON_FILE = "common.yaml"  # graph-wide parameters (a ROS 2 "/**" wildcard section) beside the node files
 
 _KINDS = ("float", "int", "bool", "str", "float_array", "int_array", "str_array")
 
@@ -37,6 +38,7 @@ class Param:
     max: float | None = None
     choices: tuple | None = None
     length: int | None = None  # arrays: required length
+    shared: bool = False  # one value for the whole graph, in params/common.yaml (not in the node's file)
 
     def __post_init__(self):
         if self.kind not in _KINDS:
@@ -112,7 +114,7 @@ def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
     for p in schema:
         if p.name in values:
             out[p.name] = p.check(node, values[p.name])
-        elif require_all:
+        elif require_all and not p.shared:
             raise ParameterError(f"{node}.{p.name}: missing from the parameter file")
         else:
             out[p.name] = p.check(node, p.default)
@@ -145,11 +147,24 @@ def load_params_file(path: str | Path, node: str) -> dict[str, Any]:
 
 def load_node_params(node: str, schema: Sequence[Param], path: str | Path | None = None,
                      overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """In-process equivalent of a node start-up: file values + overrides, validated."""
+    """In-process equivalent of a node start-up: the graph-wide values of ``common.yaml`` beside the
+    node's file (as a launch passes both files), the node's file, then overrides; validated."""
     path = Path(path) if path else default_params_dir() / f"{node.removeprefix('bruce_')}.yaml"
-    values = load_params_file(path, node)
+    values = {}
+    shared = {p.name for p in schema if p.shared}
+    common = path.parent / COMMON_FILE
+    if shared and common.exists():
+        values.update({k: v for k, v in load_params_file(common, "/**").items() if k in shared})
+    values.update(load_params_file(path, node))
     values.update(overrides or {})
     return resolve(node, schema, values, require_all=True)
+
+
+# Graph-wide parameters (declared by every node that uses them, one value in params/common.yaml).
+CONTROL_RATE = Param("control_rate_hz", "float", 500.0, "the control loop's rate: sensors published, the state "
+                     "estimated and torques commanded once per period [Hz] (the paper: 500)", min=50.0, max=2000.0,
+                     shared=True)
+SHARED_PARAMS = (CONTROL_RATE,)
 
 
 # rclpy side ---------------------------------------------------------------

@@ -36,12 +36,44 @@ def init(argv=None) -> threading.Event:
     return stop
 
 
-def make_executor():
-    """A SingleThreadedExecutor. (rclpy's EventsExecutor was measured here to hold the
-    GIL at 100 % CPU when spun on a background thread, starving the physics loop.)"""
-    from rclpy.executors import SingleThreadedExecutor
+EXECUTOR_ENV = "BRUCE_EXECUTOR"  # "events" (default) or "single" (rclpy's SingleThreadedExecutor, for comparison)
 
-    return SingleThreadedExecutor()
+
+def make_executor(kind: str | None = None):
+    """The executor every node spins on its main thread: rclpy's EventsExecutor by default.
+
+    Measured here (`bruce bench ros`): receiving a 1 kHz JointState costs ~0.1 ms of CPU per message
+    with the EventsExecutor against ~0.5 ms with the SingleThreadedExecutor, which caps a node at
+    about 2 000 received messages per second on one core. It was seen to hold the GIL when spun on a
+    background thread beside a Python loop, so it is always spun on the main thread, and every node's
+    periodic work (the sim's physics included) runs in its callbacks. It does not support timers on
+    simulated time: the nodes use steady-clock timers and the stamps of their input messages."""
+    import os
+
+    kind = kind or os.environ.get(EXECUTOR_ENV, "events")
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    if kind != "events":
+        raise ValueError(f"{EXECUTOR_ENV}={kind!r}: expected 'events' or 'single'")
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def wall_stamp():
+    """The system clock's time as a builtin_interfaces/Time (diagnostics: the machine's time, not the robot's)."""
+    from rclpy.clock import Clock, ClockType
+
+    return Clock(clock_type=ClockType.SYSTEM_TIME).now().to_msg()
+
+
+def steady_clock():
+    """A steady (monotonic wall) clock for timers and watchdogs that must not follow /clock."""
+    from rclpy.clock import Clock, ClockType
+
+    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 def spin_until_stopped(executor, stop: threading.Event) -> None:
@@ -66,8 +98,14 @@ def shutdown(executor, *nodes) -> None:
 def run_node(node, stop: threading.Event, before_shutdown=None) -> int:
     """Spin one node until SIGINT/SIGTERM, then shut down in order (``before_shutdown`` runs
     while the node can still publish: a controller's last damping command)."""
+    return run_nodes([node], stop, before_shutdown)
+
+
+def run_nodes(nodes, stop: threading.Event, before_shutdown=None) -> int:
+    """Spin several nodes of one process (a component container) on one executor, then shut down."""
     executor = make_executor()
-    executor.add_node(node)
+    for node in nodes:
+        executor.add_node(node)
     try:
         spin_until_stopped(executor, stop)
     finally:
@@ -75,7 +113,7 @@ def run_node(node, stop: threading.Event, before_shutdown=None) -> int:
             if before_shutdown is not None:
                 before_shutdown()
         finally:
-            shutdown(executor, node)
+            shutdown(executor, *nodes)
     return 0
 
 

@@ -31,12 +31,14 @@ ESTIMATOR_PARAMS = (
     Param("contact_debounce_on", "int", 2, "samples a foot switch must stay closed to count as contact",
           min=1, max=100),
     Param("contact_debounce_off", "int", 2, "samples a foot must stay open to count as lifted", min=1, max=100),
-    Param("input_timeout_s", "float", 0.05, "no joint/IMU input for this long -> state invalid [s]",
+    Param("input_timeout_s", "float", 0.05, "no joint input for this long of the robot's time (the "
+          "node's clock: /clock with use_sim_time, else the system clock) -> state invalid [s]",
           min=0.001, max=10.0),
-    Param("sim_time_wall_timeout_s", "float", 0.5, "with use_sim_time (a lockstep sim may stall under load), "
-          "the wall-clock input watchdog uses this instead of input_timeout_s [s]", min=0.001, max=60.0),
     Param("max_dt", "float", 0.05, "larger gaps between samples are not integrated over [s]",
           min=0.0001, max=1.0),
     Param("min_com_height", "float", 0.1, "lower bound of the CoM height used for omega [m]", min=0.01, max=1.0),
-    Param("odom_decimation", "int", 10, "publish /odom every N estimates", min=1, max=1000),
+    Param("odom_decimation", "int", 10, "publish /odom every N published estimates", min=1, max=1000),
+    Param("composed_state_rate_hz", "float", 100.0, "in bruce-control (the controller in the same process takes "
+          "every estimate) /robot_state is published at this rate of the robot's time, on its multiples; a "
+          "stand-alone estimator publishes every estimate [Hz]", min=1.0, max=4000.0),
 )

@@ -24,12 +24,15 @@ they were set, and a slipping foot breaks the fixed-foot assumption).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from bruce_description import model as desc
+from bruce_description.state import RobotStateData
+
+from . import kernels as K
 
 GRAVITY = 9.81
 SIDES = ("l", "r")  # FootContacts order: left toe, left heel, right toe, right heel
@@ -45,28 +48,7 @@ class EstimatorSample:
     contacts: np.ndarray  # bool[4]: left toe, left heel, right toe, right heel
 
 
-@dataclass
-class StateEstimate:
-    time: float = 0.0
-    valid: bool = False
-    reason: str = "no sample yet"
-    base_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))  # world <- base
-    base_linvel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world
-    base_angvel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world
-    q: np.ndarray = field(default_factory=lambda: np.zeros(desc.N_JOINTS))
-    dq: np.ndarray = field(default_factory=lambda: np.zeros(desc.N_JOINTS))
-    contact: dict = field(default_factory=lambda: {"l": False, "r": False})
-    com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    dcm: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    omega: float = math.sqrt(GRAVITY / 0.37)
-    com_height: float = 0.37
-
-    @property
-    def base_quat_wxyz(self) -> np.ndarray:
-        x, y, z, w = pin.Quaternion(self.base_rot).coeffs()
-        return np.array([w, x, y, z])
+StateEstimate = RobotStateData  # the estimator's output is the graph's state type
 
 
 def cross(a, b) -> np.ndarray:
@@ -183,24 +165,12 @@ class ComplementaryEstimator:
 
     def _update_orientation(self, s: EstimatorSample, dt: float) -> None:
         st, p = self.state, self.p
-        rot = st.base_rot
-        omega_body = s.gyro - self.gyro_bias
+        omega_body, angvel = np.empty(3), np.empty(3)
+        st.base_rot = K.attitude_step(st.base_rot, s.gyro, self.gyro_bias, s.accel, self._acc_kin,
+                                      p["accel_compensation_tc"] > 0.0, p["orientation_gain"], p["gyro_bias_gain"],
+                                      p["accel_gate"], GRAVITY, dt, omega_body, angvel)
         self._omega_body = omega_body
-        correction = np.zeros(3)
-        f = s.accel
-        if p["accel_compensation_tc"] > 0.0:  # walking accelerates the body: take that out of f first
-            f = f - rot.T @ self._acc_kin
-        norm = math.sqrt(f @ f)
-        if abs(norm - GRAVITY) < p["accel_gate"] and norm > 1e-6:
-            measured = f / norm  # up direction in the body frame (specific force at rest)
-            predicted = rot[2, :]  # world z in the body frame = R^T e_z
-            error = cross(measured, predicted)
-            correction = p["orientation_gain"] * error
-            if p["gyro_bias_gain"] > 0 and dt > 0:
-                self.gyro_bias -= p["gyro_bias_gain"] * error * dt
-        if dt > 0:
-            st.base_rot = rot @ pin.exp3((omega_body + correction) * dt)
-        st.base_angvel = st.base_rot @ omega_body
+        st.base_angvel = angvel
 
     # kinematics -------------------------------------------------------------
     def _update_kinematics(self, s: EstimatorSample) -> None:
@@ -212,13 +182,12 @@ class ComplementaryEstimator:
         self._v[6:] = s.dq
         self._com_b = pin.centerOfMass(m, d, self._q, self._v, False).copy()
         self._vcom_b = d.vcom[0].copy()
-        pin.updateFramePlacements(m, d)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         # per foot: rows 0 toe, 1 heel, 2 midpoint (the sole centre)
         for side, (toe, heel) in self.point_frames.items():
             pts, vel = self._pts[side], self._pts_vel[side]
-            pts[0] = d.oMf[toe].translation
-            pts[1] = d.oMf[heel].translation
+            pts[0] = pin.updateFramePlacement(m, d, toe).translation
+            pts[1] = pin.updateFramePlacement(m, d, heel).translation
             vel[0] = pin.getFrameVelocity(m, d, toe, lwa).linear
             vel[1] = pin.getFrameVelocity(m, d, heel, lwa).linear
             pts[2] = 0.5 * (pts[0] + pts[1])
@@ -251,11 +220,10 @@ class ComplementaryEstimator:
         in stance the mean point is used (both relations are linear in r, v_r, anchor)."""
         st, p = self.state, self.p
         rot = st.base_rot
-        if dt > 0:  # world acceleration = R f + g
-            acc = rot @ accel
-            acc[2] -= GRAVITY
-            st.base_pos = st.base_pos + st.base_linvel * dt
-            st.base_linvel = st.base_linvel + acc * dt
+        pos, vel = st.base_pos.copy(), st.base_linvel.copy()  # fresh arrays: an earlier estimate stays as it was
+        if dt > 0:
+            K.propagate(pos, vel, rot, accel, GRAVITY, dt)
+        st.base_pos, st.base_linvel = pos, vel
         stance = [side for side in SIDES if self.anchors[side] is not None]
         if not stance:
             self._v_kin_prev = None  # no kinematic velocity to differentiate across a flight phase
@@ -270,34 +238,25 @@ class ComplementaryEstimator:
             r = 0.5 * (self._pts[a][ia] + self._pts[b][ib])
             v_r = 0.5 * (self._pts_vel[a][ia] + self._pts_vel[b][ib])
             anchor = 0.5 * (self.anchors[a] + self.anchors[b])
-        v_kin = -(rot @ (cross(self._omega_body, r) + v_r))
+        v_kin = np.empty(3)
+        self.slip_samples += K.kinematic_correction(pos, vel, rot, self._omega_body, r, v_r, anchor, dt,
+                                                    p["velocity_gain"], p["position_gain"], p["slip_velocity_gate"],
+                                                    v_kin)
         tc = p["accel_compensation_tc"]
         if tc > 0.0 and dt > 0:
             if self._v_kin_prev is not None:
                 self._acc_kin += (dt / (tc + dt)) * ((v_kin - self._v_kin_prev) / dt - self._acc_kin)
             self._v_kin_prev = v_kin
-        r_w = rot @ r
-        p_kin = anchor - r_w
-        kv = min(1.0, p["velocity_gain"] * dt) if dt > 0 else 1.0
-        innovation = v_kin - st.base_linvel
-        gate = p["slip_velocity_gate"]
-        if gate > 0.0 and dt > 0:  # a stance foot that slides (or a hard touchdown): trust the IMU more
-            n2 = innovation @ innovation
-            if n2 > gate * gate:
-                kv *= gate * gate / n2  # Cauchy-like weight: the correction stays bounded by gain * gate
-                self.slip_samples += 1
-        kp = min(1.0, p["position_gain"] * dt) if dt > 0 else 1.0
-        st.base_linvel = st.base_linvel + kv * innovation
-        st.base_pos = st.base_pos + kp * (p_kin - st.base_pos)
         # CoM height above the stance ground (the anchors' height), for omega
-        com_z = st.base_pos[2] + rot[2] @ self._com_b
-        st.com_height = max(com_z - anchor[2], p["min_com_height"])
+        cb = self._com_b
+        com_z = pos[2] + rot[2, 0] * cb[0] + rot[2, 1] * cb[1] + rot[2, 2] * cb[2]
+        st.com_height = max(com_z - float(anchor[2]), p["min_com_height"])
 
     def _update_com(self) -> None:
         st = self.state
-        rot = st.base_rot
-        com_rel = rot @ self._com_b
-        st.com_pos = st.base_pos + com_rel
-        st.com_vel = st.base_linvel + cross(st.base_angvel, com_rel) + rot @ self._vcom_b
-        st.omega = math.sqrt(GRAVITY / st.com_height)
-        st.dcm = st.com_pos[0:2] + st.com_vel[0:2] / st.omega
+        com_pos, com_vel = np.empty(3), np.empty(3)
+        K.com_state(st.base_pos, st.base_linvel, st.base_rot, st.base_angvel, self._com_b, self._vcom_b, com_pos,
+                    com_vel)
+        st.com_pos, st.com_vel = com_pos, com_vel
+        st.omega = omega = math.sqrt(GRAVITY / st.com_height)
+        st.dcm = np.array((com_pos[0] + com_vel[0] / omega, com_pos[1] + com_vel[1] / omega))

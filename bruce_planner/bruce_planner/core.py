@@ -276,7 +276,12 @@ class Plan:
     omega: float
     step_count: int
     touchdown: bool = False  # this tick switched the stance
-    reason: str = ""
+    reason: str = ""  # a fault (no touchdown in time): the plan must not be followed
+    command: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the filtered command the gait follows
+
+    @property
+    def usable(self) -> bool:
+        return self.valid and not self.reason
 
 
 class CommandFilter:
@@ -384,6 +389,7 @@ class FootstepPlanner:
         plan.phase_start = self.phase_start
         plan.touchdown = touchdown
         plan.reason = self.fault
+        plan.command = self.cmd.active
         self.plan = plan
         return plan
 

@@ -1,6 +1,6 @@
 """Parameters of the sim node (declared by the node, loaded by the in-process runner)."""
 
-from bruce_description.params import Param
+from bruce_description.params import CONTROL_RATE, Param
 
 NODE_NAME = "bruce_sim"
 TERRAINS = ("flat", "slats", "slope", "soft", "sliding")
@@ -8,13 +8,18 @@ TERRAINS = ("flat", "slats", "slope", "soft", "sliding")
 SIM_PARAMS = (
     # time
     Param("physics_dt", "float", 0.0005, "physics step [s]", min=1e-5, max=0.005),
-    Param("publish_rate_hz", "float", 1000.0, "sensor publish / control rate [Hz]", min=10.0, max=4000.0),
+    CONTROL_RATE,  # sensors published and one control period simulated per tick
+    Param("clock_rate_hz", "float", 100.0, "/clock publish rate [Hz] (the nodes stamp their outputs with the state's "
+          "time; /clock serves timers, watchdogs and tools, and each message costs every use_sim_time node)",
+          min=1.0, max=4000.0),
     Param("time_mode", "str", "realtime", "realtime: paced to the wall clock; lockstep: waits for the "
           "command of each tick", choices=("realtime", "lockstep")),
     Param("lockstep_timeout_s", "float", 0.1, "wall time to wait for a tick's command before "
           "advancing anyway (counted)", min=0.0001, max=10.0),
     Param("wait_for_first_command", "bool", True, "hold time at 0 (robot in its start pose, sensors "
           "published) until the first valid command arrives, like a robot on its stand"),
+    Param("start_paused", "bool", False, "start paused (sensors published at t = 0) until a /sim/step request "
+          "resumes: an observer, e.g. a scenario's probe, connects before the robot's time starts"),
     Param("real_time_factor", "float", 1.0, "target sim/wall ratio in realtime mode", min=0.01, max=100.0),
     Param("settle_time_s", "float", 1.0, "after a reset, simulate this long with the joints PD-held at "
           "the stand pose, then restart time at 0: the run starts from a settled stance", min=0.0, max=10.0),
@@ -47,6 +52,8 @@ SIM_PARAMS = (
     # sensors
     Param("contact_force_threshold", "float", 2.0, "foot switch closes above this normal force [N]",
           min=0.0, max=100.0),
+    Param("imu_average", "bool", True, "the IMU reports the mean gyro and accelerometer over the control period "
+          "(as a decimating IMU or the sensing board's frame average does) instead of the last physics step"),
     Param("sensor_noise", "bool", False, "add encoder/IMU noise, bias and quantisation"),
     Param("encoder_noise_std", "float", 0.0005, "joint position noise [rad]", min=0.0, max=1.0),
     Param("encoder_resolution", "float", 0.000383, "joint position quantum [rad] (14 bit)", min=0.0, max=0.1),
@@ -58,6 +65,8 @@ SIM_PARAMS = (
     Param("seed", "int", 0, "seed of the sensor noise", min=0, max=2**31 - 1),
     # outputs
     Param("publish_ground_truth", "bool", True, "publish /sim/ground_truth (never used by controllers)"),
+    Param("ground_truth_rate_hz", "float", 100.0, "/sim/ground_truth and /sim/com rate [Hz] (every n-th tick: "
+          "choose a divisor of the control rate)", min=1.0, max=4000.0),
     Param("diagnostics_rate_hz", "float", 1.0, "/diagnostics rate [Hz]", min=0.1, max=100.0),
     Param("viewer", "bool", False, "open the interactive MuJoCo viewer (needs a display)"),
 )

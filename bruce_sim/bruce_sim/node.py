@@ -1,23 +1,28 @@
 """bruce_sim node: the MuJoCo robot behind the hardware driver's topics.
 
-Publishes  /clock, /joint_states, /imu, /foot_contacts (publish_rate_hz),
-           /sim/ground_truth (Odometry), /sim/com (PointStamped), /diagnostics
+Publishes  /clock (clock_rate_hz), /joint_states, /imu, /foot_contacts (control_rate_hz),
+           /sim/ground_truth (Odometry), /sim/com (PointStamped) (ground_truth_rate_hz), /diagnostics
 Subscribes /joint_commands (bruce_msgs/JointCommand)
 Services   /sim/apply_push (bruce_msgs/ApplyPush), /sim/reset (std_srvs/Trigger),
            /sim/step (bruce_msgs/StepSim: pause, resume, step)
 
-The physics loop runs on the main thread and owns time; rclpy callbacks are
-served by an executor on a background thread, so spinning never blocks
-``mj_step``. In lockstep mode the loop publishes tick k and advances only when
-a command stamped >= t_k has arrived (or lockstep_timeout_s of wall time
-passed, which is counted).
+One tick = one control period: physics steps with the latest command, then the sensors of the new
+time are published. The physics runs inside the node's executor (callbacks on the main thread), never
+on a thread beside it:
+  realtime  a steady-clock timer at the control rate drives the ticks; a command stamped with tick k's
+            time that has not arrived when tick k+1's physics starts is a late command (counted: on the
+            robot, the actuators would hold the previous one for that period)
+  lockstep  the command stamped >= t_k, as it arrives, advances the sim to tick k+1 (or, after
+            lockstep_timeout_s of wall time without it, a steady timer does, counted). Results then do
+            not depend on machine load.
+The sensor-to-command latency is measured on the wall clock: from publishing tick k's sensors to the
+arrival of the command stamped t_k. Diagnostics are paced by the wall clock (they report the machine).
 """
 
 from __future__ import annotations
 
 import math
 import sys
-import threading
 import time
 from collections import deque
 
@@ -33,14 +38,12 @@ from bruce_description.rosenv import from_ros_time, to_ros_time
 from .config import NODE_NAME, SIM_PARAMS
 from .physics import SimPhysics
 
-GROUND_TRUTH_DECIMATION = 5  # /sim/ground_truth at publish_rate / 5
-
-
-
+STAMP_TOLERANCE_S = 1e-6  # stamps within this of a tick time are that tick (nanosecond rounding)
+PUBLISH_TIMES_KEPT = 64  # ticks whose wall publish time is kept for the latency measurement
 
 
 class SimNode:
-    """Owns an rclpy node and a SimPhysics; ``run()`` is the physics loop."""
+    """Owns an rclpy node and a SimPhysics; the executor's callbacks run the ticks."""
 
     def __init__(self, args=None):
         import rclpy
@@ -57,18 +60,22 @@ class SimNode:
 
         self.node = Node(NODE_NAME, cli_args=args)
         self.log = self.node.get_logger()
-        self.p = declare_and_load(self.node, SIM_PARAMS)
-        self.sim = SimPhysics(self.p)
-        self.lock = threading.Lock()  # guards self.sim between the loop and callbacks
-        self.cmd_cond = threading.Condition()
+        self.p = p = declare_and_load(self.node, SIM_PARAMS)
+        self.sim = SimPhysics(p)
+        self.lockstep = p["time_mode"] == "lockstep"
+        self.period = self.sim.control_period
         self.latest_cmd_stamp = -math.inf
-        self.latency = deque(maxlen=5000)  # [s] of sim time, the last commands
+        self.latency = deque(maxlen=5000)  # [s] of wall time: tick k's sensors published -> its command
+        self.published_at: dict[int, float] = {}  # tick stamp [ns] -> wall time of its publication
         self.stats = {"lockstep_timeouts": 0, "rejected_commands": 0, "accepted_commands": 0,
-                      "ticks": 0, "rtf": 0.0}
-        self.paused = False
+                      "future_commands": 0, "late_commands": 0, "ticks": 0, "rtf": 0.0}
+        self.paused = p["start_paused"]
         self.pending_steps = 0
-        self.waiting_for_first_command = self.p["wait_for_first_command"]
-        self._stop = threading.Event()
+        self.waiting_for_first_command = p["wait_for_first_command"]
+        self.clock_every = max(1, round(1.0 / (p["clock_rate_hz"] * self.period)))
+        self.gt_every = max(1, round(1.0 / (p["ground_truth_rate_hz"] * self.period)))
+        self._rtf_ref = (time.perf_counter(), self.sim.time)
+        self.stop_event = None  # set by main(): SIGINT/SIGTERM and the viewer's window end the node
 
         n = self.node
         self.pub_clock = n.create_publisher(Clock, "/clock", reliable_qos(10))
@@ -82,6 +89,14 @@ class SimNode:
         n.create_service(ApplyPush, "sim/apply_push", self._on_push)
         n.create_service(Trigger, "sim/reset", self._on_reset)
         n.create_service(StepSim, "sim/step", self._on_step)
+        steady = ros_runtime.steady_clock()
+        wall_period = self.period / p["real_time_factor"]
+        # realtime: the tick timer; lockstep: it republishes while waiting or paused, and its timeout
+        # timer advances a tick whose command does not come
+        self.tick_timer = n.create_timer(wall_period, self._on_timer, clock=steady)
+        self.timeout_timer = (n.create_timer(p["lockstep_timeout_s"], self._on_lockstep_timeout, clock=steady)
+                              if self.lockstep else None)
+        n.create_timer(1.0 / p["diagnostics_rate_hz"], self.publish_diagnostics, clock=steady)
 
         # Pre-allocated messages, filled in place every tick.
         self.msg_clock = Clock()
@@ -89,8 +104,8 @@ class SimNode:
         self.msg_imu = Imu()
         self.msg_imu.header.frame_id = "imu_link"
         self.msg_imu.orientation_covariance[0] = -1.0  # no orientation: gyro + accelerometer only
-        if self.p["sensor_noise"]:
-            g, a = self.p["gyro_noise_std"] ** 2, self.p["accel_noise_std"] ** 2
+        if p["sensor_noise"]:
+            g, a = p["gyro_noise_std"] ** 2, p["accel_noise_std"] ** 2
             self.msg_imu.angular_velocity_covariance = [g, 0.0, 0.0, 0.0, g, 0.0, 0.0, 0.0, g]
             self.msg_imu.linear_acceleration_covariance = [a, 0.0, 0.0, 0.0, a, 0.0, 0.0, 0.0, a]
         self.msg_contacts = FootContacts()
@@ -100,15 +115,21 @@ class SimNode:
         self.msg_com = PointStamped()
         self.msg_com.header.frame_id = "world"
         self._rclpy = rclpy
-        self.viewer = self._open_viewer() if self.p["viewer"] else None
+        self.viewer = self._open_viewer() if p["viewer"] else None
         self.log.info(
-            f"bruce_sim up: terrain={self.p['terrain']} mode={self.p['time_mode']} "
-            f"rate={self.p['publish_rate_hz']:.0f} Hz dt={self.p['physics_dt']} "
-            f"substeps={self.sim.substeps}")
+            f"bruce_sim up: terrain={p['terrain']} mode={p['time_mode']} "
+            f"rate={p['control_rate_hz']:.0f} Hz dt={p['physics_dt']} substeps={self.sim.substeps}")
+        self.publish_tick()
 
-    # callbacks (executor thread) ------------------------------------------
+    # commands -------------------------------------------------------------
     def _on_command(self, msg) -> None:
         stamp = from_ros_time(msg.header.stamp)
+        if stamp > self.sim.time + STAMP_TOLERANCE_S:  # from the future: would release lockstep for good
+            self.stats["future_commands"] += 1
+            self.stats["rejected_commands"] += 1
+            self.log.warning(f"rejected /joint_commands stamped {stamp:.4f} s, ahead of the sim clock "
+                             f"{self.sim.time:.4f} s", throttle_duration_sec=1.0)
+            return
         try:
             cmd = parse_command(msg.mode, msg.name, msg.position, msg.velocity, msg.effort,
                                 msg.kp, msg.kd, stamp, self.p["kp_max"], self.p["kd_max"])
@@ -116,29 +137,38 @@ class SimNode:
             self.stats["rejected_commands"] += 1
             self.log.warning(f"rejected /joint_commands: {exc}", throttle_duration_sec=1.0)
             return
-        with self.lock:
-            self.sim.set_command(cmd)
+        self.sim.set_command(cmd)
         self.stats["accepted_commands"] += 1
-        self.latency.append(self.sim.time - stamp)  # sensor stamp -> command arrival, in sim time
-        with self.cmd_cond:
-            self.latest_cmd_stamp = max(self.latest_cmd_stamp, stamp)
-            self.cmd_cond.notify()
+        sent = self.published_at.get(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        if sent is not None:
+            self.latency.append(time.perf_counter() - sent)
+        if stamp > self.latest_cmd_stamp:
+            self.latest_cmd_stamp = stamp
+        if self.waiting_for_first_command:
+            self.waiting_for_first_command = False
+            self.sim.watchdog.feed(self.sim.time)  # the watchdog starts at the first command
+        if self.lockstep and self._command_for_this_tick():
+            self._advance()
 
+    def _command_for_this_tick(self) -> bool:
+        return self.latest_cmd_stamp >= self.sim.time - STAMP_TOLERANCE_S
+
+    # services ---------------------------------------------------------------
     def _on_push(self, req, resp):
         try:
-            with self.lock:
-                self.sim.apply_push((req.force.x, req.force.y, req.force.z), req.duration,
-                                    req.body or desc.BASE_BODY, (req.point.x, req.point.y, req.point.z))
+            self.sim.apply_push((req.force.x, req.force.y, req.force.z), req.duration,
+                                req.body or desc.BASE_BODY, (req.point.x, req.point.y, req.point.z))
             resp.success, resp.message = True, f"push {req.force.x:.1f},{req.force.y:.1f},{req.force.z:.1f} N"
         except ValueError as exc:
             resp.success, resp.message = False, str(exc)
         return resp
 
     def _on_reset(self, req, resp):
-        with self.lock:
-            self.sim.reset()
-        with self.cmd_cond:
-            self.latest_cmd_stamp = -math.inf
+        self.sim.reset()
+        self.latest_cmd_stamp = -math.inf
+        self.published_at.clear()
+        self.waiting_for_first_command = self.p["wait_for_first_command"]
+        self.publish_tick()
         resp.success, resp.message = True, "reset to the stand keyframe"
         return resp
 
@@ -151,31 +181,71 @@ class SimNode:
         resp.sim_time = self.sim.time
         return resp
 
-    # loop (main thread) -----------------------------------------------------
+    # ticks ------------------------------------------------------------------
+    def _may_advance(self) -> bool:
+        return not self.waiting_for_first_command and (not self.paused or self.pending_steps > 0)
+
+    def _on_timer(self) -> None:
+        if not self._may_advance():
+            self.publish_tick()  # held (on its stand, or paused): the sensors keep coming
+            return
+        if self.lockstep:  # the command callback advances; this only resumes after a pause or a step request
+            if self._command_for_this_tick():
+                self._advance()
+            return
+        if not self._command_for_this_tick():
+            self.stats["late_commands"] += 1  # this period runs on the previous command
+        self._advance()
+
+    def _on_lockstep_timeout(self) -> None:
+        if self._may_advance():
+            self.stats["lockstep_timeouts"] += 1
+            self._advance()
+
+    def _advance(self) -> None:
+        """One control period of physics with the latest command, then the new tick's sensors."""
+        if not self._may_advance():
+            return
+        if self.timeout_timer is not None:
+            self.timeout_timer.reset()
+        self.sim.step()
+        if self.pending_steps:
+            self.pending_steps -= 1
+        self.stats["ticks"] += 1
+        if self.viewer is not None:
+            self._sync_viewer()
+        self.publish_tick()
+
     def publish_tick(self) -> None:
-        with self.lock:
-            s = self.sim.sensors()
-            gt = self.sim.ground_truth() if (self.p["publish_ground_truth"] and
-                                             self.stats["ticks"] % GROUND_TRUTH_DECIMATION == 0) else None
+        k = self.stats["ticks"]
+        s = self.sim.sensors()
         stamp = to_ros_time(s.time)
-        self.msg_clock.clock = stamp
-        self.pub_clock.publish(self.msg_clock)
+        if k % self.clock_every == 0 or self.waiting_for_first_command:
+            self.msg_clock.clock = stamp
+            self.pub_clock.publish(self.msg_clock)
         imu = self.msg_imu
         imu.header.stamp = stamp
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = s.gyro.tolist()
-        a = imu.linear_acceleration
-        a.x, a.y, a.z = s.accel.tolist()
+        g, a = s.gyro, s.accel
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = float(g[0]), float(g[1]), float(g[2])
+        la = imu.linear_acceleration
+        la.x, la.y, la.z = float(a[0]), float(a[1]), float(a[2])
         self.pub_imu.publish(imu)
         c = self.msg_contacts
         c.header.stamp = stamp
-        c.left_toe, c.left_heel, c.right_toe, c.right_heel = (bool(v) for v in s.contacts)
+        sw = s.contacts
+        c.left_toe, c.left_heel, c.right_toe, c.right_heel = bool(sw[0]), bool(sw[1]), bool(sw[2]), bool(sw[3])
         self.pub_contacts.publish(c)
         js = self.msg_js  # last: an estimator triggered by joint states has this tick's IMU and switches
         js.header.stamp = stamp
         js.position, js.velocity, js.effort = s.q.tolist(), s.dq.tolist(), s.tau.tolist()
+        now = time.perf_counter()
         self.pub_js.publish(js)
-        if gt is not None:
-            self._publish_ground_truth(gt, stamp)
+        key = stamp.sec * 1_000_000_000 + stamp.nanosec
+        self.published_at[key] = now
+        if len(self.published_at) > PUBLISH_TIMES_KEPT:
+            del self.published_at[next(iter(self.published_at))]
+        if self.p["publish_ground_truth"] and k % self.gt_every == 0:
+            self._publish_ground_truth(self.sim.ground_truth(), stamp)
 
     def _publish_ground_truth(self, gt, stamp) -> None:
         o = self.msg_gt
@@ -198,6 +268,10 @@ class SimNode:
     def publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+        now = time.perf_counter()
+        w0, s0 = self._rtf_ref
+        self.stats["rtf"] = (self.sim.time - s0) / max(now - w0, 1e-9)
+        self._rtf_ref = (now, self.sim.time)
         damping = self.sim.damping_active
         st = DiagnosticStatus(name="bruce_sim: actuators", hardware_id="mujoco")
         st.level = DiagnosticStatus.WARN if damping else DiagnosticStatus.OK
@@ -205,71 +279,23 @@ class SimNode:
                       else "damping: commanded" if damping else "direct force")
         vals = {"sim_time": f"{self.sim.time:.3f}", "real_time_factor": f"{self.stats['rtf']:.3f}",
                 "time_mode": self.p["time_mode"], "terrain": self.p["terrain"],
+                "control_rate_hz": f"{self.p['control_rate_hz']:.0f}",
+                "ticks": str(self.stats["ticks"]),
                 "lockstep_timeouts": str(self.stats["lockstep_timeouts"]),
+                "late_commands": str(self.stats["late_commands"]),
                 "rejected_commands": str(self.stats["rejected_commands"]),
+                "future_commands": str(self.stats["future_commands"]),
                 "accepted_commands": str(self.stats["accepted_commands"]),
                 "watchdog_trips": str(self.sim.watchdog.trips),
                 "push_active": str(self.sim.push_active), "paused": str(self.paused)}
         if self.latency:
             lat = np.asarray(self.latency) * 1e3
-            vals["command_latency_ms_p50"] = f"{np.percentile(lat, 50):.2f}"
-            vals["command_latency_ms_p99"] = f"{np.percentile(lat, 99):.2f}"
+            vals["command_latency_ms_p50"] = f"{np.percentile(lat, 50):.3f}"
+            vals["command_latency_ms_p99"] = f"{np.percentile(lat, 99):.3f}"
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr = DiagnosticArray(status=[st])
-        arr.header.stamp = to_ros_time(self.sim.time)
+        arr.header.stamp = ros_runtime.wall_stamp()  # diagnostics report the machine: the wall clock
         self.pub_diag.publish(arr)
-
-    def run(self) -> None:
-        lockstep = self.p["time_mode"] == "lockstep"
-        period = self.sim.control_period
-        wall_period = period / self.p["real_time_factor"]
-        diag_every = max(1, round(1.0 / (self.p["diagnostics_rate_hz"] * period)))
-        timeout = self.p["lockstep_timeout_s"]
-        next_wall = time.perf_counter()
-        rtf_wall, rtf_sim = next_wall, self.sim.time
-        while not self._stop.is_set() and self._rclpy.ok():
-            if self.paused and self.pending_steps == 0:
-                time.sleep(0.01)
-                next_wall = time.perf_counter()
-                continue
-            t_k = self.sim.time
-            self.publish_tick()
-            if self.waiting_for_first_command:
-                self.waiting_for_first_command = self.stats["accepted_commands"] == 0
-                if self.waiting_for_first_command:
-                    next_wall += wall_period
-                    time.sleep(max(0.0, next_wall - time.perf_counter()))
-                    continue
-                with self.lock:  # start the watchdog at the first command, not at the last reset
-                    self.sim.watchdog.feed(self.sim.time)
-            if lockstep:
-                with self.cmd_cond:
-                    if not self.cmd_cond.wait_for(lambda t=t_k: self.latest_cmd_stamp >= t - 1e-9, timeout):
-                        self.stats["lockstep_timeouts"] += 1
-            with self.lock:
-                self.sim.step()
-            if self.pending_steps:
-                self.pending_steps -= 1
-            self.stats["ticks"] += 1
-            if self.viewer is not None:
-                self._sync_viewer()
-            if self.stats["ticks"] % diag_every == 0:
-                now = time.perf_counter()
-                self.stats["rtf"] = (self.sim.time - rtf_sim) / max(now - rtf_wall, 1e-9)
-                rtf_wall, rtf_sim = now, self.sim.time
-                self.publish_diagnostics()
-            if not lockstep:
-                next_wall += wall_period
-                delay = next_wall - time.perf_counter()
-                if delay > 0:
-                    time.sleep(delay)
-                elif delay < -0.1:  # fell far behind (e.g. suspended): do not try to catch up
-                    next_wall = time.perf_counter()
-
-    def stop(self) -> None:
-        self._stop.set()
-        with self.cmd_cond:
-            self.cmd_cond.notify_all()
 
     # viewer -----------------------------------------------------------------
     def _open_viewer(self):
@@ -289,10 +315,9 @@ class SimNode:
     def _sync_viewer(self) -> None:
         if self.stats["ticks"] % 16 == 0:
             if not self.viewer.is_running():
-                self.stop()
+                self.stop_event.set()  # the window was closed: stop the node
                 return
-            with self.lock:
-                self.viewer.sync()
+            self.viewer.sync()
 
 
 def main(argv=None) -> int:
@@ -308,19 +333,8 @@ def main(argv=None) -> int:
         print(f"bruce_sim: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    sim_node._stop = stop  # SIGINT/SIGTERM end the physics loop
-    executor = ros_runtime.make_executor()
-    executor.add_node(sim_node.node)
-    spin = threading.Thread(target=ros_runtime.spin_until_stopped, args=(executor, stop),
-                            name="bruce_sim-executor", daemon=True)
-    spin.start()
-    try:
-        sim_node.run()
-    finally:
-        sim_node.stop()
-        spin.join(timeout=5.0)  # the executor thread is out of spin_once before the node goes
-        ros_runtime.shutdown(executor, sim_node.node)
-    return 0
+    sim_node.stop_event = stop
+    return ros_runtime.run_node(sim_node.node, stop)
 
 
 if __name__ == "__main__":

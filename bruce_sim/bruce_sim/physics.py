@@ -6,7 +6,8 @@ and the tests drive the same object.
 * Actuation at the physics rate: the latest command's direct-force law
   (joint PD + feed-forward, saturated at the torque limit) or damping, with
   the BEAR's command watchdog on simulated time.
-* Sensors: encoders (q, dq), IMU (gyro, accelerometer) at the torso site,
+* Sensors: encoders (q, dq), IMU (gyro, accelerometer) at the torso site (by default the mean
+  over the control period's physics steps, as a decimating IMU reports it),
   boolean foot switches at toe and heel (touch force over a threshold), each
   with optional noise, bias and quantisation. MuJoCo computes the IMU and
   touch sensors at the start of a step, so they lag the encoders by one
@@ -92,7 +93,7 @@ class SimPhysics:
         self._touch_view = d.sensordata[self._touch[0]:self._touch[-1] + 1]
         if list(self._touch) != list(range(self._touch[0], self._touch[0] + 4)):
             raise RuntimeError("touch sensors must be contiguous in sensordata")
-        self.substeps = max(1, round(1.0 / (params["publish_rate_hz"] * params["physics_dt"])))
+        self.substeps = max(1, round(1.0 / (params["control_rate_hz"] * params["physics_dt"])))
         self.control_period = self.substeps * params["physics_dt"]
         self.rng = np.random.default_rng(params["seed"])
         self.watchdog = CommandWatchdog(params["command_timeout_s"])
@@ -102,6 +103,8 @@ class SimPhysics:
         self._push: tuple[int, np.ndarray, np.ndarray, float] | None = None  # body, force, point, t_end
         self.gyro_bias = np.zeros(3)
         self.accel_bias = np.zeros(3)
+        self._imu_sum = (np.zeros(3), np.zeros(3))
+        self._imu_mean_valid = False
         self.reset()
 
     def _sensor_slice(self, name: str) -> slice:
@@ -149,6 +152,7 @@ class SimPhysics:
             mujoco.mj_forward(m, d)
         self.command = _DAMPING
         self._loaded = None
+        self._imu_mean_valid = False  # until the first period after the reset: the instantaneous sample
         self.watchdog = CommandWatchdog(p["command_timeout_s"])
         if self.params["sensor_noise"]:
             self.gyro_bias = self.rng.normal(0.0, self.params["gyro_bias_std"], 3)
@@ -204,13 +208,23 @@ class SimPhysics:
         cmd = _DAMPING if self.watchdog.stale(d.time) else self.command
         if cmd is not self._loaded:
             self._load_actuators(cmd)
-        if self._push is None:
+        average = self.params["imu_average"]
+        if self._push is None and not average:
             mujoco.mj_step(m, d, n)
         else:
+            gyro, accel = self._imu_sum
+            gyro[:] = 0.0
+            accel[:] = 0.0
             for _ in range(n):
                 if self._push is not None:
                     self._apply_push_force()
                 mujoco.mj_step(m, d)
+                gyro += self._gyro_view
+                accel += self._accel_view
+            if average:
+                gyro /= n
+                accel /= n
+                self._imu_mean_valid = True
         self.tau[:] = d.actuator_force[:desc.N_JOINTS]
 
     def _apply_push_force(self) -> None:
@@ -236,8 +250,11 @@ class SimPhysics:
         p = self.params
         q = self._qpos_legs.copy()
         dq = self._qvel_legs.copy()
-        gyro = self._gyro_view.copy()
-        accel = self._accel_view.copy()
+        if self._imu_mean_valid:  # the mean over the last control period (a decimating IMU)
+            gyro, accel = self._imu_sum[0].copy(), self._imu_sum[1].copy()
+        else:
+            gyro = self._gyro_view.copy()
+            accel = self._accel_view.copy()
         contacts = self._touch_view > p["contact_force_threshold"]
         if p["sensor_noise"]:
             rng = self.rng

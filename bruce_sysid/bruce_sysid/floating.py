@@ -94,13 +94,18 @@ DEFAULT_TOUR = ((0.0, 0.0, 0.0, 0.0), (1.0, 0.25, 0.0, 0.0), (6.0, -0.15, 0.0, 0
                 (14.0, 0.0, -0.15, 0.0), (18.0, 0.1, 0.0, 0.8), (22.0, 0.2, 0.1, -0.6), (26.0, 0.0, 0.0, 0.0))
 
 
+RECORD_RATE_HZ = 1000.0  # the floating-base recording's control and sample rate [Hz]
+
 def simulate_walking(true_model_file: str, duration: float = 30.0, tour=DEFAULT_TOUR, noise: bool = True,
-                     seed: int = 0, progress=None) -> FloatingRecording:
+                     seed: int = 0, progress=None, rate_hz: float = RECORD_RATE_HZ) -> FloatingRecording:
     """The true robot (``true_model_file``) standing, then walking ``tour`` ((t, vx, vy, wz)...) under
-    the controllers on the nominal model, in-process; recorded at the 1 kHz control rate."""
+    the controllers on the nominal model, in-process; recorded at ``rate_hz``, the control rate of this
+    recording (the finite-difference accelerations need a short period: 1 kHz, whatever the graph runs)."""
     from bruce_bringup.inproc import InprocRunner
 
-    runner = InprocRunner(None, sim_overrides={"model_file": true_model_file, "sensor_noise": noise, "seed": seed})
+    rate = {"control_rate_hz": rate_hz}
+    runner = InprocRunner(None, sim_overrides={"model_file": true_model_file, "sensor_noise": noise, "seed": seed,
+                                               **rate}, wbc_overrides=rate)
     sim = runner.sim
     d = sim.data
     nj = desc.N_JOINTS

@@ -1,6 +1,6 @@
 """Parameters of the WBC node (paper Table II, section V)."""
 
-from bruce_description.params import Param
+from bruce_description.params import CONTROL_RATE, Param
 
 NODE_NAME = "bruce_wbc"
 
@@ -53,15 +53,15 @@ WBC_PARAMS = (
           "k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)", min=0.0, max=2.0),
     Param("heading_error_max", "float", 0.3, "the walking heading reference stays within this of the "
           "measured heading [rad]", min=0.0, max=3.2),
-    Param("tick_deadline_us", "float", 1000.0, "a control tick longer than this counts as a deadline miss "
-          "(1 kHz control) [us]", min=1.0, max=1e6),
+    CONTROL_RATE,  # a tick longer than one control period counts as a deadline miss
     Param("auto_stand", "bool", True, "request STANDING as soon as the estimate is valid (else wait for a "
           "SetMode request)"),
     Param("shutdown_ack_timeout_s", "float", 0.5, "on shutdown, wait this long for the last (damping) command "
           "to be acknowledged [s]", min=0.0, max=5.0),
-    Param("state_timeout_s", "float", 0.05, "RobotState older than this -> FAULT [s]", min=0.001, max=10.0),
-    Param("sim_time_wall_timeout_s", "float", 0.5, "with use_sim_time, the wall-clock RobotState watchdog uses "
-          "this instead of state_timeout_s (a lockstep sim may stall under load) [s]", min=0.001, max=60.0),
+    Param("state_timeout_s", "float", 0.05, "no RobotState for this long of the robot's time (the node's clock: "
+          "/clock with use_sim_time, else the system clock) -> FAULT [s]", min=0.001, max=10.0),
+    Param("status_rate_hz", "float", 20.0, "/controller_status rate [Hz] (and at every mode change)", min=0.1,
+          max=1000.0),
     Param("plan_timeout_s", "float", 0.05, "no FootstepPlan for this long while walking -> FAULT [s]", min=0.001,
           max=10.0),
     Param("fall_tilt", "float", 0.7854, "torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)", min=0.1,
@@ -71,6 +71,11 @@ WBC_PARAMS = (
     Param("qp_fail_ticks", "int", 5, "QP failures in a row (previous torques held) before FAULT", min=0, max=1000),
     Param("settle_speed", "float", 0.05, "walking -> standing once the CoM is slower than this [m/s]", min=0.0,
           max=1.0),
+    Param("idle_kp", "float", 60.0, "IDLE: joint stiffness holding the stand posture (the BEAR start-up position "
+          "gain) [N m/rad]", min=0.0, max=500.0),
+    Param("idle_kd", "float", 1.0, "IDLE: joint damping holding the stand posture [N m s/rad]", min=0.0, max=20.0),
+    Param("stop_timeout_s", "float", 0.15, "footstep plan stale while walking: the last step must end this long "
+          "after its planned end, else FAULT [s]", min=0.0, max=5.0),
     Param("damping_kd", "float", 1.0, "joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]", min=0.0,
           max=20.0),
 )

@@ -7,13 +7,19 @@ right toe, right heel)] = 28 values.
     s.t. S_f (H qdd + C v + G - sum_j J_cj^T f_j) = 0                                           (8b)
          friction pyramid and normal-force bounds per contact point                           (11)
 
-Tasks (Table II): linear momentum (CoM height tracked with high priority,
-horizontal velocity loosely), angular momentum damped to zero (13), torso
-orientation (all three angles, SO(3) log), stance contact (zero contact
-acceleration as a soft task, 12), swing ankle position and swing foot pitch
-and yaw. Task activation by weights, contact bounds to zero on a swing foot
-(V-F). Torques (10): tau = S_a (H qdd + C v + G - sum J_c^T f), clamped to the
-actuator limit. Dynamics, Jacobians and drifts come from Pinocchio.
+Tasks (Table II), the list in one place (``TASKS``): linear momentum (CoM height
+tracked with high priority, horizontal velocity loosely), angular momentum
+damped to zero (13), torso orientation (all three angles, SO(3) log), stance
+contact (zero contact acceleration as a soft task, 12), swing ankle position and
+swing foot pitch and yaw. Every task owns a fixed block of rows of one stacked
+task matrix; a task that is off this tick (a swing foot's contact rows, the swing
+rows while standing) has weight zero (V-F: task transition by weights), so the
+problem keeps its shape and one J^T W J product builds the Hessian. Torques (10):
+tau = S_a (H qdd + C v + G - sum J_c^T f), clamped to the actuator limit.
+Dynamics, Jacobians and drifts come from Pinocchio, each computed once per tick.
+
+The tick is written for speed: every array is allocated once, small numpy calls
+are avoided on the hot path (each costs 0.5-10 us here, more than the arithmetic).
 """
 
 from __future__ import annotations
@@ -25,22 +31,26 @@ import numpy as np
 import pinocchio as pin
 
 from bruce_description import model as desc
+from bruce_description.state import matrix_to_quat_wxyz
 from bruce_planner.qp import SOLVED, make_backend
+
+from . import kernels as K
 
 GRAVITY = 9.81
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CONTACTS = (("l", "toe"), ("l", "heel"), ("r", "toe"), ("r", "heel"))
+_ZERO3 = np.zeros(3)
 
 
 @dataclass
 class WbcReference:
     """What the tasks track this tick (world frame)."""
 
-    com_pos: np.ndarray  # (3,) CoM reference (x, y used with the horizontal Kp; z = height)
+    com_pos: np.ndarray  # (3,) CoM reference (x, y used with the horizontal Kp, NaN = not tracked; z = height)
     com_vel: np.ndarray  # (3,)
     torso_rot: np.ndarray  # (3, 3)
     stance: dict  # {"l": bool, "r": bool}: feet in stance (contact task active, forces allowed)
-    swing_pos: dict = field(default_factory=dict)  # side -> (p, v, a) ankle references
+    swing_pos: dict = field(default_factory=dict)  # side -> (p, v, a) ankle references (at most one side)
     swing_yaw: dict = field(default_factory=dict)  # side -> yaw of the swing foot [rad]
     com_acc_ff: np.ndarray | None = None  # (3,) feed-forward CoM acceleration (walking: the LIPM's) [m/s^2]
 
@@ -57,6 +67,112 @@ class WbcOutput:
 
 def _diag3(values) -> np.ndarray:
     return np.asarray(values, dtype=float).reshape(3)
+
+
+def yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# --- tasks ----------------------------------------------------------------------------------------------
+# A task: a name, its rows, its parameter group, and an update that writes its block of the stacked task
+# (the arithmetic is in bruce_wbc.kernels). The list of tasks is TASKS, below.
+class Task:
+    """One block of rows of the stacked task: ``update`` writes its Jacobian rows, drift dJ v, desired
+    acceleration and weight into the given views (weight zero = the task is off this tick)."""
+
+    name = "task"
+    rows = 3
+    gains: tuple = ()  # parameter names of its gains and weight (3-vectors, Table II)
+
+    def __init__(self, core: WholeBodyController):
+        self.core = core
+        self.g = [core.g3[k] for k in self.gains]
+
+    def update(self, ref: WbcReference, J: np.ndarray, drift: np.ndarray, a_des: np.ndarray,
+               w: np.ndarray) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class LinearMomentumTask(Task):
+    """m (a_ff + Kp (c_ref - c) + Kd (c'_ref - c')) on the centroidal linear momentum (Table II)."""
+
+    name, gains = "linear_momentum", ("lin_kp", "lin_kd", "lin_w")
+
+    def update(self, ref, J, drift, a_des, w):
+        c = self.core
+        ff = ref.com_acc_ff if ref.com_acc_ff is not None else _ZERO3
+        K.linear_momentum_task(J, drift, a_des, w, c.Ag, c.dAg_v, c.com, c.vcom, c.mass, ref.com_pos, ref.com_vel,
+                               ff, *self.g)
+
+
+class AngularMomentumTask(Task):
+    """Centroidal angular momentum damped to zero (13)."""
+
+    name, gains = "angular_momentum", ("ang_kd", "ang_w")
+
+    def update(self, ref, J, drift, a_des, w):
+        c = self.core
+        K.angular_momentum_task(J, drift, a_des, w, c.Ag, c.dAg_v, c.hg, *self.g)
+
+
+class TorsoOrientationTask(Task):
+    """All three torso angles, world frame (9b)."""
+
+    name, gains = "torso_orientation", ("torso_kp", "torso_kd", "torso_w")
+
+    def update(self, ref, J, drift, a_des, w):
+        c = self.core
+        K.orientation_task(J, drift, a_des, w, c.J_base, c.drift_base, c.vel_base, c.base_rot_fk, ref.torso_rot,
+                           *self.g)
+
+
+class StanceContactTask(Task):
+    """Zero acceleration of every contact point of a stance foot (12), as a soft task."""
+
+    name, gains = "stance_contact", ("contact_w",)
+    rows = 3 * len(CONTACTS)
+
+    def update(self, ref, J, drift, a_des, w):
+        c = self.core
+        K.contact_task(J, drift, a_des, w, c.Jc, c.drift_c, bool(ref.stance.get("l", False)),
+                       bool(ref.stance.get("r", False)), *self.g)
+
+
+class SwingPositionTask(Task):
+    """The swing ankle on its trajectory: a_ref + Kp (p_ref - p) + Kd (v_ref - v)."""
+
+    name, gains = "swing_position", ("swing_kp", "swing_kd", "swing_w")
+
+    def update(self, ref, J, drift, a_des, w):
+        c = self.core
+        side = c.swing_side
+        if side is None:
+            K.task_off(w)
+            return
+        p_ref, v_ref, a_ref = ref.swing_pos[side]
+        K.swing_position_task(J, drift, a_des, w, c.J_ankle[side], c.drift_ankle[side], c.vel_ankle[side],
+                              c.pos_ankle[side], p_ref, v_ref, a_ref, *self.g)
+
+
+class SwingOrientationTask(Task):
+    """The swing foot level (pitch) and at the reference yaw, in the heading frame (roll unused: line foot)."""
+
+    name, gains = "swing_orientation", ("swing_ori_kp", "swing_ori_kd", "swing_ori_w")
+
+    def update(self, ref, J, drift, a_des, w):
+        c = self.core
+        side = c.swing_side
+        if side is None:
+            K.task_off(w)
+            return
+        K.swing_orientation_task(J, drift, a_des, w, c.J_ankle[side], c.drift_ankle[side], c.vel_ankle[side],
+                                 c.rot_ankle[side], c.robot_foot_offset, float(ref.swing_yaw.get(side, 0.0)),
+                                 *self.g)
+
+
+TASKS = (LinearMomentumTask, AngularMomentumTask, TorsoOrientationTask, StanceContactTask, SwingPositionTask,
+         SwingOrientationTask)
 
 
 class WholeBodyController:
@@ -94,39 +210,90 @@ class WholeBodyController:
             self.A[r + 4, c + 2] = 1.0  # f_min <= fz <= f_max
             self.lo[r:r + 4] = (-1e20, 0.0, -1e20, 0.0)
             self.hi[r:r + 4] = (0.0, 1e20, 0.0, 1e20)
+        self._fz_rows = [6 + 5 * j + 4 for j in range(len(CONTACTS))]
         self.backend = make_backend(params["solver"], self.n, a_pattern, np.ones((self.n, self.n), dtype=bool),
                                     {"eps_abs": params["osqp_eps"], "eps_rel": params["osqp_eps"]}
                                     if params["solver"] == "osqp" else None)
         self.H = np.zeros((self.n, self.n))
         self.g = np.zeros(self.n)
-        self.reg = np.r_[np.full(self.nv, params["w_qdd"]), np.full(self.nf, params["w_force"])]
+        self.reg_qdd = float(params["w_qdd"])
+        self.H[self.nv:, self.nv:] = np.diag(np.full(self.nf, 2.0 * params["w_force"]))  # constant
         # task gains and weights as arrays once (not converted from the parameter lists every tick)
         self.g3 = {k: _diag3(params[k]) for k in ("lin_kp", "lin_kd", "lin_w", "ang_kd", "ang_w", "torso_kp",
                                                    "torso_kd", "torso_w", "contact_w", "swing_kp", "swing_kd",
                                                    "swing_w", "swing_ori_kp", "swing_ori_kd", "swing_ori_w")}
+        # the task registry: one block of rows each, stacked
+        self.tasks_list = [cls(self) for cls in TASKS]
+        self.task_rows = {}
+        r = 0
+        for t in self.tasks_list:
+            self.task_rows[t.name] = slice(r, r + t.rows)
+            r += t.rows
+        self.n_rows = r
+        self.J = np.zeros((r, self.nv))
+        self.drift = np.zeros(r)
+        self.a_des = np.zeros(r)
+        self.w = np.zeros(r)
+        self._views = [(t, self.J[s], self.drift[s], self.a_des[s], self.w[s])
+                       for t, s in ((t, self.task_rows[t.name]) for t in self.tasks_list)]
+        # per-tick model quantities (filled by set_state)
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.nv)
+        self.Jc = np.zeros((self.nf, self.nv))
+        self.drift_c = np.zeros(self.nf)
+        self.swing_side: str | None = None
+        self.robot_foot_offset  # noqa: B018 - the stand-pose frames, once
+        self._check_full_inertia()
+
+    def _check_full_inertia(self) -> None:
+        """The tick uses data.M as a full symmetric matrix (Pinocchio 4 fills both triangles; older
+        versions filled the upper one only): fail loudly at start-up rather than compute wrong torques."""
+        m, d = self.model, self.model.createData()
+        q = pin.neutral(m)
+        q[7:] = self.robot.stand_joint_positions + 0.1
+        pin.computeAllTerms(m, d, q, np.full(self.nv, 0.1))
+        if not np.allclose(d.M, d.M.T, atol=1e-12):
+            raise RuntimeError("pinocchio.computeAllTerms left data.M unsymmetric: this Pinocchio is not supported")
 
     # -------------------------------------------------------------------
     def set_state(self, base_pos, base_rot, base_linvel_world, base_angvel_world, q, dq) -> None:
-        """Pinocchio configuration and velocity from a world-frame base state."""
-        self.q = np.empty(self.model.nq)
+        """Pinocchio configuration and velocity from a world-frame base state; every model quantity the
+        tasks, (8b) and (10) use, computed once."""
+        base_rot = np.asarray(base_rot, dtype=float)
         self.q[0:3] = base_pos
-        self.q[3:7] = pin.Quaternion(np.asarray(base_rot)).coeffs()
+        w, x, y, z = matrix_to_quat_wxyz(base_rot)
+        self.q[3], self.q[4], self.q[5], self.q[6] = x, y, z, w
         self.q[7:] = q
-        self.v = np.empty(self.nv)
-        self.v[0:3] = base_rot.T @ base_linvel_world
-        self.v[3:6] = base_rot.T @ base_angvel_world
+        rt = base_rot.T
+        self.v[0:3] = rt.dot(base_linvel_world)
+        self.v[3:6] = rt.dot(base_angvel_world)
         self.v[6:] = dq
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, self.q, self.v)
         pin.updateFramePlacements(m, d)
-        self.M = d.M.copy()
-        self.M = np.triu(self.M) + np.triu(self.M, 1).T
-        self.nle = d.nle.copy()
-        self.com = d.com[0].copy()
-        self.vcom = d.vcom[0].copy()
-        self.Ag = d.Ag.copy()
-        self.dAg_v = d.dAg @ self.v
-        self.hg = self.Ag @ self.v
+        self.M = d.M  # full and symmetric in Pinocchio 4 (checked once at construction)
+        self.nle = d.nle
+        self.com = d.com[0]
+        self.vcom = d.vcom[0]
+        self.Ag = d.Ag
+        self.dAg_v = d.dAg.dot(self.v)
+        self.hg = self.Ag.dot(self.v)
+        for j, fid in enumerate(self.contact_ids):
+            self.Jc[3 * j:3 * j + 3] = pin.getFrameJacobian(m, d, fid, LWA)[0:3]
+            self.drift_c[3 * j:3 * j + 3] = pin.getFrameClassicalAcceleration(m, d, fid, LWA).linear
+        bid = self.base_id
+        self.J_base = pin.getFrameJacobian(m, d, bid, LWA)
+        self.drift_base = pin.getFrameClassicalAcceleration(m, d, bid, LWA).vector
+        self.vel_base = pin.getFrameVelocity(m, d, bid, LWA).vector
+        self.base_rot_fk = d.oMf[bid].rotation
+        self.J_ankle, self.drift_ankle, self.vel_ankle, self.pos_ankle, self.rot_ankle = {}, {}, {}, {}, {}
+        for side, fid in self.ankle_ids.items():
+            self.J_ankle[side] = pin.getFrameJacobian(m, d, fid, LWA)
+            self.drift_ankle[side] = pin.getFrameClassicalAcceleration(m, d, fid, LWA).vector
+            self.vel_ankle[side] = pin.getFrameVelocity(m, d, fid, LWA).vector
+            placement = d.oMf[fid]
+            self.pos_ankle[side] = placement.translation
+            self.rot_ankle[side] = placement.rotation
 
     def frame_jacobian(self, fid: int) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, fid, LWA)
@@ -138,55 +305,37 @@ class WholeBodyController:
     def frame_velocity(self, fid: int) -> np.ndarray:
         return pin.getFrameVelocity(self.model, self.data, fid, LWA).vector
 
+    @property
+    def jc(self) -> np.ndarray:
+        """The stacked contact-point Jacobians (12, nv) of the last state (toe/heel, left then right)."""
+        return self.Jc
+
     # -------------------------------------------------------------------
+    def _assemble(self, ref: WbcReference) -> None:
+        sides = list(ref.swing_pos)
+        if len(sides) > 1:
+            raise ValueError("at most one swing foot")
+        self.swing_side = sides[0] if sides else None
+        for task, J, drift, a_des, w in self._views:
+            task.update(ref, J, drift, a_des, w)
+
     def tasks(self, ref: WbcReference):
-        """Yield (name, J, drift, a_des, weight) for every active task (also used by tests)."""
-        g = self.g3
-        m = self.mass
-        # linear momentum: d/dt (m c') = A_g[0:3] qdd + dA_g v [0:3]
-        kp, kd = g["lin_kp"], g["lin_kd"]
-        target = np.where(np.isnan(ref.com_pos), self.com, ref.com_pos)  # NaN: no position tracking on that axis
-        a_lin = kp * (target - self.com) + kd * (ref.com_vel - self.vcom)
-        if ref.com_acc_ff is not None:
-            a_lin = a_lin + ref.com_acc_ff
-        yield "linear_momentum", self.Ag[0:3], self.dAg_v[0:3], m * a_lin, g["lin_w"]
-        # angular momentum damped to zero (13)
-        k = self.hg[3:6]
-        yield "angular_momentum", self.Ag[3:6], self.dAg_v[3:6], -g["ang_kd"] * k, g["ang_w"]
-        # torso orientation (9b), world frame
-        jb = self.frame_jacobian(self.base_id)
-        rot = self.data.oMf[self.base_id].rotation
-        err_body = pin.log3(rot.T @ ref.torso_rot)
-        omega = self.frame_velocity(self.base_id)[3:6]
-        a_rot = g["torso_kp"] * (rot @ err_body) - g["torso_kd"] * omega
-        yield "torso_orientation", jb[3:6], self.frame_drift(self.base_id)[3:6], a_rot, g["torso_w"]
-        # stance contacts (12) as soft tasks
-        for j, (side, _tag) in enumerate(CONTACTS):
-            if ref.stance.get(side, False):
-                fid = self.contact_ids[j]
-                yield (f"contact_{j}", self.frame_jacobian(fid)[0:3], self.frame_drift(fid)[0:3], np.zeros(3),
-                       g["contact_w"])
-        # swing ankle position and foot orientation (pitch, yaw)
-        for side, (p_ref, v_ref, a_ref) in ref.swing_pos.items():
-            fid = self.ankle_ids[side]
-            J = self.frame_jacobian(fid)
-            vel = self.frame_velocity(fid)
-            pos = self.data.oMf[fid].translation
-            a_des = a_ref + g["swing_kp"] * (p_ref - pos) + g["swing_kd"] * (v_ref - vel[0:3])
-            yield f"swing_position_{side}", J[0:3], self.frame_drift(fid)[0:3], a_des, g["swing_w"]
-            # foot orientation: keep the sole level (pitch) and at the reference yaw, in the heading frame
-            rf = self.data.oMf[fid].rotation
-            yaw = ref.swing_yaw.get(side, 0.0)
-            target = pin.rpy.rpyToMatrix(0.0, 0.0, yaw) @ self.robot_foot_offset
-            err_w = rf @ pin.log3(rf.T @ target)
-            heading = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
-            err_h = heading.T @ err_w
-            w_h = heading.T @ vel[3:6]
-            kp_o, kd_o = g["swing_ori_kp"], g["swing_ori_kd"]
-            a_h = kp_o * err_h - kd_o * w_h
-            J_h = heading.T @ J[3:6]
-            drift_h = heading.T @ self.frame_drift(fid)[3:6]
-            yield f"swing_orientation_{side}", J_h, drift_h, a_h, g["swing_ori_w"]
+        """Yield (name, J, drift, a_des, weight) of every task block that is on this tick (also used by
+        tests); blocks of several parts (the contact points, the sides) are named by part."""
+        self._assemble(ref)
+        for task in self.tasks_list:
+            s = self.task_rows[task.name]
+            if task.name == "stance_contact":
+                for j in range(len(CONTACTS)):
+                    r = slice(s.start + 3 * j, s.start + 3 * j + 3)
+                    if self.w[r].any():
+                        yield f"contact_{j}", self.J[r].copy(), self.drift[r].copy(), self.a_des[r].copy(), \
+                            self.w[r].copy()
+                continue
+            if not self.w[s].any():
+                continue
+            name = task.name if not task.name.startswith("swing") else f"{task.name}_{self.swing_side}"
+            yield name, self.J[s].copy(), self.drift[s].copy(), self.a_des[s].copy(), self.w[s].copy()
 
     @property
     def sole_to_ankle(self) -> float:
@@ -209,37 +358,17 @@ class WholeBodyController:
 
     def solve(self, ref: WbcReference) -> WbcOutput:
         p, nv = self.p, self.nv
-        self.H[:] = 0.0
-        self.g[:] = 0.0
-        self.H[np.diag_indices(self.n)] = 2.0 * self.reg
-        # every task ||J qdd + drift - a_des||^2_W, rows stacked: one J^T W J product for all
-        rows = list(self.tasks(ref))
-        J = np.vstack([t[1] for t in rows])
-        w = np.concatenate([t[4] for t in rows])
-        e = np.concatenate([t[2] - t[3] for t in rows])
-        Jw = J * w[:, None]
-        self.H[:nv, :nv] += 2.0 * J.T @ Jw
-        self.g[:nv] += 2.0 * Jw.T @ e
-        # (8b): S_f (M qdd + nle - Jc^T f) = 0
-        jc = np.vstack([self.frame_jacobian(fid)[0:3] for fid in self.contact_ids])  # (12, nv)
-        self.jc = jc
-        A, lo, hi = self.A, self.lo, self.hi
-        A[0:6, :nv] = self.M[0:6]
-        A[0:6, nv:] = -jc[:, 0:6].T
-        lo[0:6] = hi[0:6] = -self.nle[0:6]
-        for j, (side, _tag) in enumerate(CONTACTS):
-            r = 6 + 5 * j
-            if ref.stance.get(side, False):
-                lo[r + 4], hi[r + 4] = p["f_min"], p["f_max"]
-            else:
-                lo[r + 4] = hi[r + 4] = 0.0
-        res = self.backend.solve(self.H, self.g, A, lo, hi)
+        self._assemble(ref)
+        stance_l, stance_r = bool(ref.stance.get("l", False)), bool(ref.stance.get("r", False))
+        # every task ||J qdd + drift - a_des||^2_W, rows stacked: one J^T W J for all; (8b); bounds (11)
+        K.build_qp(self.H, self.g, self.A, self.lo, self.hi, self.J, self.drift, self.a_des, self.w,
+                   self.reg_qdd, self.M, self.nle, self.Jc, stance_l, stance_r, p["f_min"], p["f_max"])
+        res = self.backend.solve(self.H, self.g, self.A, self.lo, self.hi)
         x = res.x
-        ok = res.status == SOLVED and x is not None and bool(np.all(np.isfinite(x)))
+        ok = res.status == SOLVED and x is not None and math.isfinite(float(x.dot(x)))
         if not ok:
             return WbcOutput(np.zeros(desc.N_JOINTS), np.zeros(nv), np.zeros((4, 3)), res.status if res.status != 1
                              else -10, res.solve_time_us, math.inf)
-        qdd, f = x[:nv], x[nv:]
-        gen = self.M @ qdd + self.nle - jc.T @ f
-        tau = np.clip(gen[6:], -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT)
-        return WbcOutput(tau, qdd, f.reshape(4, 3), SOLVED, res.solve_time_us, float(np.abs(gen[0:6]).max()))
+        tau = np.empty(desc.N_JOINTS)
+        residual = K.joint_torques(tau, self.M, self.nle, self.Jc, x, desc.TORQUE_LIMIT)  # (10)
+        return WbcOutput(tau, x[:nv], x[nv:].reshape(4, 3), SOLVED, res.solve_time_us, residual)

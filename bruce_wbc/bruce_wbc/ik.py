@@ -4,12 +4,17 @@ Damped Newton steps on the five joints of one leg, the base held at its
 estimated pose: the residual is the ankle position (3) and the foot's pitch
 and yaw in the heading frame (2), the five-DoF leg's full task. Returns the
 joint references q_ref and dq_ref = J^-1 (v_ref - base-induced velocity).
+Pinocchio gives the Jacobian and the placement; the step's arithmetic is in
+bruce_wbc.kernels.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
+from . import kernels as K
+from .core import yaw_matrix
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -22,51 +27,41 @@ class LegIK:
         self.foot_offset = foot_offset  # ankle-frame rotation of a level foot facing +x
         self.iterations = iterations
         self.damping = damping
-        self.cols = {"r": slice(6, 11), "l": slice(11, 16)}  # leg joints in v
-        self.qidx = {"r": slice(7, 12), "l": slice(12, 17)}  # ... and in q
+        self.cols = {"r": 6, "l": 11}  # first leg joint column in v
+        self.qidx = {"r": slice(7, 12), "l": slice(12, 17)}  # the leg joints in q
+        self._limits = {side: (np.array(model.lowerPositionLimit[qi]), np.array(model.upperPositionLimit[qi]))
+                        for side, qi in self.qidx.items()}
         self._previous: dict = {}
         self._last_side = None
-        self._residual = np.zeros(5)
-        self._jt = np.zeros((5, 5))
-        self._eye = damping * np.eye(5)
+        self._qk = np.zeros(model.nq)
+
+    def heading_target(self, yaw: float) -> np.ndarray:
+        """The ankle rotation of a level foot facing the heading ``yaw``."""
+        return yaw_matrix(yaw).dot(self.foot_offset)
 
     def solve(self, q: np.ndarray, v: np.ndarray, side: str, p_ref: np.ndarray, v_ref: np.ndarray, yaw: float):
         m, d = self.model, self.data
         fid = self.ankle_ids[side]
-        cols, qi = self.cols[side], self.qidx[side]
-        heading = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
-        target_rot = heading @ self.foot_offset
-        qk = q.copy()
+        col, qi = self.cols[side], self.qidx[side]
+        target_rot = self.heading_target(yaw)
+        qk = self._qk
+        qk[:] = q
         previous = self._previous.get(side) if side == self._last_side else None
         if previous is not None:  # warm start from the last solution of this swing: two Newton steps suffice
             qk[qi] = previous
         self._last_side = side
-        lower, upper = m.lowerPositionLimit[qi], m.upperPositionLimit[qi]
-        eye = self._eye
+        lower, upper = self._limits[side]
         for _ in range(self.iterations):
-            # one pass along the leg's chain: the Jacobian call runs its forward kinematics
+            # one pass along the chain: the Jacobian call runs its forward kinematics
             J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
             placement = pin.updateFramePlacement(m, d, fid)
-            rot = placement.rotation
-            err_ang = heading.T @ (rot @ pin.log3(rot.T @ target_rot))
-            residual = self._residual
-            residual[0:3] = p_ref - placement.translation
-            residual[3:5] = err_ang[1:3]
-            Jt = self._jt
-            Jt[0:3] = J[0:3, cols]
-            Jt[3:5] = (heading.T @ J[3:6, cols])[1:3]
-            dq = np.linalg.solve(Jt.T @ Jt + eye, Jt.T @ residual)
-            qk[qi] = np.clip(qk[qi] + dq, lower, upper)
-        self._previous[side] = qk[qi].copy()
+            qk[qi] = K.leg_ik_step(J, col, placement.rotation, placement.translation, p_ref, target_rot, yaw,
+                                   self.damping, qk[qi], lower, upper)
+        q_leg = qk[qi].copy()
+        self._previous[side] = q_leg
         # velocity reference: the leg joints' share of the ankle velocity
         J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
-        Jt[0:3] = J[0:3, cols]
-        Jt[3:5] = (heading.T @ J[3:6, cols])[1:3]
-        rhs = self._residual
-        rhs[0:3] = v_ref - J[0:3, 0:6] @ v[0:6]
-        rhs[3:5] = 0.0
-        dq_ref = np.linalg.solve(Jt.T @ Jt + eye, Jt.T @ rhs)
-        return qk[qi].copy(), dq_ref
+        return q_leg.copy(), K.leg_ik_velocity(J, col, v, v_ref, yaw, self.damping)
 
     def reset(self) -> None:
         """Forget the warm starts (a new swing phase)."""

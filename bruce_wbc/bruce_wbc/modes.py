@@ -4,7 +4,8 @@ IDLE -> STANDING (on request, with a valid estimate) -> WALKING (on request)
 -> STANDING (on request, at the next touchdown or once the CoM has settled); DAMPING on request;
 FALLEN when the torso tilts past ``fall_tilt`` or no foot has contact for
 ``no_contact_timeout``; FAULT when the estimate is invalid or stale, the plan
-is stale while walking, or the QP fails for more than ``qp_fail_ticks``
+is stale while walking (the controller first tries to finish the step and stand:
+``stop_overrun`` says that failed), or the QP fails for more than ``qp_fail_ticks``
 ticks in a row (the previous torques are held until then). DAMPING, FALLEN
 and FAULT command damping; only an explicit STANDING request re-arms, and
 only with a valid, upright estimate.
@@ -32,6 +33,7 @@ class Inputs:
     plan_age: float  # [s], math.inf without a plan
     qp_ok: bool
     touchdown: bool = False  # a step ended this tick (both feet down for an instant)
+    stop_overrun: bool = False  # stopping without a plan, and the step did not end in time
 
 
 class ModeMachine:
@@ -70,6 +72,8 @@ class ModeMachine:
                 return self._go(FAULT, f"QP failed {self._qp_fail_run} ticks in a row")
             if self.mode == WALKING and x.plan_age > p["plan_timeout_s"]:
                 return self._go(FAULT, "footstep plan stale")
+            if self.mode == WALKING and x.stop_overrun:
+                return self._go(FAULT, "footstep plan stale and the last step did not end in time")
         if req == STANDING:
             if self.mode in DAMPED:
                 if x.state_valid and x.tilt < p["rearm_tilt"]:

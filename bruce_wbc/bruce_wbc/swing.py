@@ -8,29 +8,52 @@ Vertical: a quintic up to a fixed apex height at a fixed time, then a quintic
 down to the landing height (the stance foot's height plus a small offset
 below it), regenerated the same way; if contact is late the reference keeps
 descending at a constant speed.
+
+Evaluated every control tick: the per-axis polynomials are tuples of Python
+floats (a numpy call on 2-vectors costs more than the arithmetic).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+MIN_DURATION_S = 1e-4  # a quintic over a shorter interval is numerically meaningless
+MIN_REMAINING_S = 1e-3  # time left to the landing when regenerating at or past the planned step end
+
+
+def _quintic1(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, T: float) -> tuple:
+    T = max(T, MIN_DURATION_S)
+    T2 = T * T
+    T3 = T2 * T
+    c2 = 0.5 * a0
+    d = p1 - (p0 + v0 * T + c2 * T2)
+    e = v1 - (v0 + 2.0 * c2 * T)
+    f = a1 - 2.0 * c2
+    c3 = (10.0 * d - 4.0 * e * T + 0.5 * f * T2) / T3
+    c4 = (-15.0 * d + 7.0 * e * T - f * T2) / (T3 * T)
+    c5 = (6.0 * d - 3.0 * e * T + 0.5 * f * T2) / (T3 * T2)
+    return (p0, v0, c2, c3, c4, c5)
+
+
+def _eval1(c: tuple, t: float) -> tuple:
+    c0, c1, c2, c3, c4, c5 = c
+    p = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5))))
+    v = c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5)))
+    a = 2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5))
+    return p, v, a
+
 
 def quintic(p0, v0, a0, p1, v1, a1, T):
-    """Coefficients c (6, ...) of p(t) = sum c_i t^i meeting the boundary conditions."""
-    p0, v0, a0, p1, v1, a1 = (np.asarray(x, dtype=float) for x in (p0, v0, a0, p1, v1, a1))
-    T = max(float(T), 1e-4)
-    T2, T3, T4, T5 = T * T, T ** 3, T ** 4, T ** 5
-    c0, c1, c2 = p0, v0, 0.5 * a0
-    d = p1 - (c0 + c1 * T + c2 * T2)
-    e = v1 - (c1 + 2 * c2 * T)
-    f = a1 - 2 * c2
-    c3 = (10 * d - 4 * e * T + 0.5 * f * T2) / T3
-    c4 = (-15 * d + 7 * e * T - f * T2) / T4
-    c5 = (6 * d - 3 * e * T + 0.5 * f * T2) / T5
-    return np.array([c0, c1, c2, c3, c4, c5])
+    """Coefficients c (6, ...) of p(t) = sum c_i t^i meeting the boundary conditions (any shape)."""
+    args = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (p0, v0, a0, p1, v1, a1)))
+    flat = [a.ravel() for a in args]
+    cols = [_quintic1(*(float(f[i]) for f in flat), float(T)) for i in range(flat[0].size)]
+    return np.array(cols, dtype=float).T.reshape((6,) + args[0].shape)
 
 
 def eval_quintic(c, t):
+    """(p, v, a) of the quintic with coefficients c (6, ...) at t."""
+    c = np.asarray(c, dtype=float)
     t = float(t)
     p = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))))
     v = c[1] + t * (2 * c[2] + t * (3 * c[3] + t * (4 * c[4] + t * 5 * c[5])))
@@ -48,52 +71,59 @@ class SwingTrajectory:
 
     def start(self, t_start: float, p: np.ndarray, v: np.ndarray | None = None) -> None:
         """A new swing from the lift-off state of the ankle."""
-        self.t_start = t_start
+        self.t_start = float(t_start)
         self.ground = float(p[2])
-        self._xy = None
-        self._z = None
-        self._z_phase = None
-        self.target = None
+        self._xy = None  # (t0, coefficients x, coefficients y)
+        self._z = None  # (t0, coefficients, "up" | "down")
+        self.target = None  # (x, y, z) of the landing
         self.t_end = None
-        self.state = (np.asarray(p, dtype=float).copy(), np.zeros(3) if v is None else np.asarray(v, dtype=float),
-                      np.zeros(3))
+        v = (0.0, 0.0, 0.0) if v is None else v
+        self.state = ((float(p[0]), float(p[1]), float(p[2])), (float(v[0]), float(v[1]), float(v[2])),
+                      (0.0, 0.0, 0.0))
         self.active = True
 
     def update_plan(self, t: float, target_xy, t_end: float, landing_z: float) -> None:
         """Regenerate from the current reference state when the foothold or T* changed."""
-        target = np.array([target_xy[0], target_xy[1], landing_z + self.landing_offset])
-        if self.target is not None and abs(t_end - self.t_end) < 1e-6 and np.abs(target - self.target).max() <= 1e-6:
+        tx, ty, tz = float(target_xy[0]), float(target_xy[1]), float(landing_z) + self.landing_offset
+        old = self.target
+        if old is not None and abs(t_end - self.t_end) < 1e-6 and abs(tx - old[0]) <= 1e-6 \
+                and abs(ty - old[1]) <= 1e-6 and abs(tz - old[2]) <= 1e-6:
             return
-        p, v, a = self.evaluate(t) if self._xy is not None else self.state
-        remaining = max(t_end - t, 1e-3)
-        self._xy = (t, quintic(p[0:2], v[0:2], a[0:2], target[0:2], np.zeros(2), np.zeros(2), remaining))
+        p, v, a = self._evaluate(t) if self._xy is not None else self.state
+        remaining = max(t_end - t, MIN_REMAINING_S)
+        self._xy = (t, _quintic1(p[0], v[0], a[0], tx, 0.0, 0.0, remaining),
+                    _quintic1(p[1], v[1], a[1], ty, 0.0, 0.0, remaining))
         tau = t - self.t_start
         if tau < self.apex_time:
-            z_apex = self.ground + self.apex_height
-            self._z = (t, quintic(p[2], v[2], a[2], z_apex, 0.0, 0.0, self.apex_time - tau), "up")
-            self._z_down = None
+            self._z = (t, _quintic1(p[2], v[2], a[2], self.ground + self.apex_height, 0.0, 0.0,
+                                    self.apex_time - tau), "up")
         else:
-            self._z = (t, quintic(p[2], v[2], a[2], target[2], 0.0, 0.0, remaining), "down")
-        self.target, self.t_end = target, t_end
+            self._z = (t, _quintic1(p[2], v[2], a[2], tz, 0.0, 0.0, remaining), "down")
+        self.target, self.t_end = (tx, ty, tz), float(t_end)
 
-    def evaluate(self, t: float):
-        """(p, v, a) of the ankle reference at time t."""
-        t0, cxy = self._xy
+    def _evaluate(self, t: float) -> tuple:
+        t0, cx, cy = self._xy
         if t <= self.t_end:
-            pxy, vxy, axy = eval_quintic(cxy, t - t0)
+            px, vx, ax = _eval1(cx, t - t0)
+            py, vy, ay = _eval1(cy, t - t0)
         else:
-            pxy, vxy, axy = self.target[0:2], np.zeros(2), np.zeros(2)
+            px, py = self.target[0], self.target[1]
+            vx = vy = ax = ay = 0.0
         tz, cz, phase = self._z
-        tau = t - self.t_start
-        if phase == "up" and tau >= self.apex_time:  # the apex is passed: plan the descent from it
-            pz, vz, az = eval_quintic(cz, (self.t_start + self.apex_time) - tz)
-            self._z = (self.t_start + self.apex_time,
-                       quintic(pz, vz, az, self.target[2], 0.0, 0.0, max(self.t_end - self.t_start - self.apex_time,
-                                                                          1e-3)), "down")
+        if phase == "up" and t - self.t_start >= self.apex_time:  # the apex is passed: plan the descent from it
+            t_apex = self.t_start + self.apex_time
+            pz, vz, az = _eval1(cz, t_apex - tz)
+            self._z = (t_apex, _quintic1(pz, vz, az, self.target[2], 0.0, 0.0,
+                                         max(self.t_end - t_apex, MIN_REMAINING_S)), "down")
             tz, cz, phase = self._z
         if t <= self.t_end or phase == "up":
-            pz, vz, az = eval_quintic(cz, t - tz)
+            pz, vz, az = _eval1(cz, t - tz)
         else:  # late contact: keep descending
             pz = self.target[2] - self.late_descent_speed * (t - self.t_end)
             vz, az = -self.late_descent_speed, 0.0
-        return (np.array([pxy[0], pxy[1], pz]), np.array([vxy[0], vxy[1], vz]), np.array([axy[0], axy[1], az]))
+        return (px, py, pz), (vx, vy, vz), (ax, ay, az)
+
+    def evaluate(self, t: float):
+        """(p, v, a) of the ankle reference at time t, as arrays."""
+        p, v, a = self._evaluate(float(t))
+        return np.array(p), np.array(v), np.array(a)

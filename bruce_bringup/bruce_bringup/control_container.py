@@ -1,0 +1,71 @@
+"""bruce-control: the state estimator, the footstep planner and the whole-body controller as three rclpy
+nodes in one process (a component container), the estimate and the plan handed over in memory.
+
+Each node keeps its name, its parameters (pass the three parameter files), its topics, services and
+diagnostics; /robot_state and /footstep_plan are still published, for tools and other nodes. What the
+container removes is DDS on the control loop: per joint-state sample the tick is the in-process runner's
+(bruce_bringup.inproc), in the same order and on the same objects:
+
+    estimate -> WBC tick (on the latest plan) -> /joint_commands -> replan (when due, at replan_rate_hz of
+    the robot's time; the next tick follows it) -> /footstep_plan -> /robot_state
+
+so a lockstep graph computes what the in-process runner computes, whatever the machine's load, and the
+sensors' arrival to the command's departure is one process. Measured here (`bruce bench ros`), a DDS
+message costs ~0.1 ms of CPU to receive and ~0.1 ms to publish; at 500 Hz the separate-process graph spent
+most of its 2 ms period in transport.
+
+    bruce-control --ros-args --params-file params/estimator.yaml --params-file params/planner.yaml \\
+                             --params-file params/wbc.yaml --params-file params/common.yaml
+"""
+
+from __future__ import annotations
+
+import sys
+
+from bruce_description import ros_runtime
+from bruce_description.params import ParameterError
+
+NAME = "bruce_control"
+
+
+class ControlContainer:
+    def __init__(self):
+        from bruce_estimator.node import EstimatorNode
+        from bruce_planner.node import PlannerNode
+        from bruce_wbc import modes
+        from bruce_wbc.node import WbcNode
+
+        self.est = EstimatorNode(composed=True)
+        self.planner = PlannerNode(state_topic=False)
+        self.wbc = WbcNode(state_topic=False)
+        self._walking = modes.WALKING
+        self.est.on_estimate = self.on_estimate
+        self.nodes = [self.est.node, self.planner.node, self.wbc.node]
+
+    def on_estimate(self, est, stamp) -> None:
+        """The control tick on one estimate: the command (on the latest plan), then the replan (if due) that the
+        next tick follows, then the plan's message. The planner is off the critical path: its plan reaches the
+        controller one control period after the state it was computed from, in every mode of running."""
+        ctrl = self.wbc.controller
+        self.wbc.on_state_data(est, stamp)
+        plan = self.planner.plan_on(est, walking=est.valid and ctrl.mode == self._walking)
+        if plan is not None:
+            ctrl.set_plan(plan, est.time)
+            self.planner.publish(plan, stamp)
+
+
+def main(argv=None) -> int:
+    import rclpy
+
+    stop = ros_runtime.init(argv)
+    try:
+        c = ControlContainer()
+    except ParameterError as exc:
+        print(f"{NAME}: parameter error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return ros_runtime.run_nodes(c.nodes, stop, before_shutdown=c.wbc.on_shutdown)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

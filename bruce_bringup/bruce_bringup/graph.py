@@ -1,0 +1,110 @@
+"""The node graph of each launch profile, in one place (the CLI, the scenario runner and the benches
+start it from here).
+
+  sim      bruce-sim (MuJoCo, /clock) + the controllers, on simulated time
+  hw       bruce-bear-driver + bruce-sensor-board + the controllers, on the system clock
+  fake-hw  hw on bruce-fake-robot (the MuJoCo robot behind a fake BEAR chain on ptys)
+The controllers: bruce-control (the estimator, the planner and the WBC as three nodes in one process, the
+estimate and the plan handed over in memory: the in-process runner's tick, no DDS on the control loop).
+``compose=False`` runs them as three separate processes instead (every hand-over over DDS). The list is in stop
+order: controllers first, the robot's drivers next, the recorder last (the launcher starts it in reverse).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bruce_description.params import default_params_dir
+
+from .launcher import NodeSpec, node_spec
+
+PROFILES = ("sim", "hw", "fake-hw")
+DEFAULT_FAKE_DIR = Path("/tmp/bruce_fake_robot")
+
+
+@dataclass
+class GraphOptions:
+    profile: str = "sim"
+    params: Path | None = None  # parameters directory (default: params/)
+    lockstep: bool = False  # sim: lockstep instead of real time
+    compose: bool = True  # estimator + WBC in one process (bruce-control)
+    hold: bool = False  # a joint-PD stand hold (bruce-hold) instead of the planner and WBC
+    record: Path | None = None  # record every topic to this bag directory
+    namespace: str | None = None
+    remap: list = field(default_factory=list)  # FROM:=TO, on every node
+    viewer: bool = False
+    fake_dir: Path | None = None  # fake-hw: where the fake robot links its ports
+    sim_params: dict = field(default_factory=dict)  # -p overrides of the sim
+    controller_params: dict = field(default_factory=dict)  # -p overrides of every controller node (wildcard)
+    planner_params: dict = field(default_factory=dict)  # -p overrides of the planner only
+    extra_ros_args: list = field(default_factory=list)  # every ROS node (e.g. -p control_rate_hz:=1000)
+
+
+def _p(key: str, value) -> list:
+    return ["-p", f"{key}:={str(value).lower() if isinstance(value, bool) else value}"]
+
+
+def _params_args(values: dict) -> list:
+    out = []
+    for k, v in values.items():
+        if v != "":
+            out += _p(k, v)
+    return out
+
+
+def graph_specs(o: GraphOptions) -> list[NodeSpec]:
+    if o.profile not in PROFILES:
+        raise ValueError(f"unknown profile {o.profile!r} (known: {list(PROFILES)})")
+    params_dir = Path(o.params) if o.params else default_params_dir()
+    hw = o.profile in ("hw", "fake-hw")
+    sim_time = not hw
+    extra = list(o.extra_ros_args)
+    if o.namespace:
+        extra += ["-r", f"__ns:=/{o.namespace.strip('/')}"]
+    for r in o.remap:
+        extra += ["-r", r]
+    ctrl = _params_args(o.controller_params) + extra
+    specs: list[NodeSpec] = []
+    if o.hold:
+        specs.append(node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=sim_time, ros_args=extra))
+        specs.append(node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=sim_time,
+                               ros_args=ctrl))
+    else:
+        planner_args = [a for k, v in o.planner_params.items() for a in ("-p", f"bruce_planner:{k}:={v}")]
+        if o.compose:
+            specs.append(NodeSpec("control", "bruce_bringup.control_container", params_dir / "wbc.yaml",
+                                  ctrl + planner_args, use_sim_time=sim_time,
+                                  more_params_files=[params_dir / "estimator.yaml", params_dir / "planner.yaml"]))
+        else:
+            specs.append(node_spec("wbc", "bruce_wbc.node", params_dir, use_sim_time=sim_time, ros_args=ctrl))
+            specs.append(node_spec("planner", "bruce_planner.node", params_dir, use_sim_time=sim_time,
+                                   ros_args=planner_args + extra))
+            specs.append(node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=sim_time,
+                                   ros_args=ctrl))
+    if not hw:
+        sim_args = _p("time_mode", "lockstep" if o.lockstep else "realtime") + _params_args(o.sim_params)
+        if o.viewer:
+            sim_args += _p("viewer", True)
+        specs.append(node_spec("sim", "bruce_sim.node", params_dir, ros_args=sim_args + extra))
+        return _with_recorder(specs, o, sim_time)
+    bus_args, sensor_args = list(extra), list(extra)
+    if o.profile == "fake-hw":
+        link = Path(o.fake_dir or DEFAULT_FAKE_DIR)
+        # the fake answers from Python on shared cores: allow it later replies than a real chain
+        bus_args += _p("port", link / "bear") + _p("bus_timeout_s", 0.01) + _p("ping_attempts", 100)
+        sensor_args += _p("port", link / "sensors")
+    specs.append(node_spec("sensor_board", "bruce_bear_driver.sensor_node", params_dir, ros_args=sensor_args))
+    specs.append(node_spec("bear_driver", "bruce_bear_driver.node", params_dir, ros_args=bus_args))
+    if o.profile == "fake-hw":
+        specs.append(NodeSpec("fake_robot", "bruce_bear_driver.fake_robot",
+                              argv=["--link-dir", str(link), "--params", str(params_dir)]))
+    return _with_recorder(specs, o, sim_time)
+
+
+def _with_recorder(specs: list, o: GraphOptions, sim_time: bool) -> list:
+    """The recorder last in the stop order (first started): it records the controllers' last commands."""
+    if o.record is None:
+        return specs
+    return specs + [NodeSpec("record", "bruce_bringup.recorder", argv=["-o", str(o.record)]
+                             + (["--use-sim-time"] if sim_time else []))]

@@ -1,0 +1,144 @@
+"""Small rotation and linear-algebra kernels compiled with Numba (the paper's choice for BRUCE's
+kinematics, dynamics and estimation), shared by the estimator, the whole-body controller and the IK.
+
+The 1 kHz loops are Python around 10-30 us of Pinocchio and QP; each small numpy call costs 0.5-10 us
+here, so a tick of ~40 small operations costs more in call overhead than in arithmetic. These kernels
+do the 3-vector and 3x3 arithmetic in one compiled call each. ``cache=True`` keeps the machine code
+beside the source (__pycache__); `scripts/setup.sh` compiles them once (``warm_up``), so no node
+compiles at its first tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+SMALL_ANGLE = 1e-6  # below this the log's series expansion is used [rad]
+NEAR_PI = 1e-3  # within this of pi the log is taken from the symmetric part [rad]
+
+
+@njit(cache=True)
+def log3(R):
+    """Log of a rotation matrix: the rotation vector w with exp([w]x) = R (|w| <= pi)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+    theta = math.acos(c)
+    vx, vy, vz = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    out = np.empty(3)
+    if theta < SMALL_ANGLE:
+        k = 0.5 + theta * theta / 12.0
+        out[0], out[1], out[2] = k * vx, k * vy, k * vz
+    elif theta < math.pi - NEAR_PI:
+        k = 0.5 * theta / math.sin(theta)
+        out[0], out[1], out[2] = k * vx, k * vy, k * vz
+    else:  # near pi: the axis from the diagonal, its sign from the skew part
+        d = 1.0 - c
+        for i in range(3):
+            out[i] = theta * math.sqrt(max(0.0, (R[i, i] - c) / d))
+        if vx < 0.0:
+            out[0] = -out[0]
+        if vy < 0.0:
+            out[1] = -out[1]
+        if vz < 0.0:
+            out[2] = -out[2]
+    return out
+
+
+@njit(cache=True)
+def exp3(w):
+    """Rotation matrix exp([w]x) (Rodrigues)."""
+    theta2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    theta = math.sqrt(theta2)
+    if theta < SMALL_ANGLE:
+        a, b = 1.0 - theta2 / 6.0, 0.5 - theta2 / 24.0
+    else:
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta2
+    x, y, z = w[0], w[1], w[2]
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - b * (y * y + z * z)
+    R[0, 1] = -a * z + b * x * y
+    R[0, 2] = a * y + b * x * z
+    R[1, 0] = a * z + b * x * y
+    R[1, 1] = 1.0 - b * (x * x + z * z)
+    R[1, 2] = -a * x + b * y * z
+    R[2, 0] = -a * y + b * x * z
+    R[2, 1] = a * x + b * y * z
+    R[2, 2] = 1.0 - b * (x * x + y * y)
+    return R
+
+
+@njit(cache=True)
+def yaw_rotation(yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.zeros((3, 3))
+    R[0, 0], R[0, 1], R[1, 0], R[1, 1], R[2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+@njit(cache=True)
+def matmul(A, B):
+    """A B for small matrices of any memory layout (numba's @ wants contiguous operands)."""
+    n, k = A.shape
+    m = B.shape[1]
+    C = np.zeros((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for r in range(k):
+                s += A[i, r] * B[r, j]
+            C[i, j] = s
+    return C
+
+
+@njit(cache=True)
+def matvec(A, x):
+    n, k = A.shape
+    y = np.zeros(n)
+    for i in range(n):
+        s = 0.0
+        for r in range(k):
+            s += A[i, r] * x[r]
+        y[i] = s
+    return y
+
+
+@njit(cache=True)
+def solve_spd(A, b):
+    """x with A x = b for a small symmetric positive definite A (Cholesky, no pivoting)."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        L[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel of this module."""
+    R = exp3(np.array([0.1, -0.2, 0.3]))
+    log3(R)
+    yaw_rotation(0.3)
+    matmul(R, R.T)
+    matvec(R.T, np.ones(3))
+    solve_spd(np.eye(3) * 2.0, np.ones(3))

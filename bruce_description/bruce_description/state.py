@@ -1,0 +1,149 @@
+"""The robot's estimated state as plain data, and its conversion to and from bruce_msgs/RobotState.
+
+The estimator produces a :class:`RobotStateData`; the planner and the whole-body controller consume
+one, whether it comes from the estimator core in the same process (the in-process runner) or from a
+/robot_state message (the nodes). No rclpy import: the message conversions take the message object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .model import N_JOINTS
+
+GRAVITY = 9.81
+DEFAULT_COM_HEIGHT = 0.37  # [m], until the estimator has measured one
+
+
+@dataclass
+class RobotStateData:
+    time: float = 0.0
+    valid: bool = False
+    reason: str = "no sample yet"
+    base_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))  # world <- base
+    base_linvel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world
+    base_angvel: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world
+    q: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+    dq: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+    contact: dict = field(default_factory=lambda: {"l": False, "r": False})
+    com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dcm: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    omega: float = math.sqrt(GRAVITY / DEFAULT_COM_HEIGHT)
+    com_height: float = DEFAULT_COM_HEIGHT
+
+    @property
+    def base_quat_wxyz(self) -> np.ndarray:
+        return matrix_to_quat_wxyz(self.base_rot)
+
+    @property
+    def heading(self) -> float:
+        """Yaw of the torso's x axis in the world frame [rad]."""
+        r = self.base_rot
+        return math.atan2(float(r[1, 0]), float(r[0, 0]))
+
+    @property
+    def tilt(self) -> float:
+        """Angle between the torso's z axis and the world's [rad]."""
+        return math.acos(max(-1.0, min(1.0, float(self.base_rot[2, 2]))))
+
+
+def matrix_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
+    r00, r01, r02 = float(r[0, 0]), float(r[0, 1]), float(r[0, 2])
+    r10, r11, r12 = float(r[1, 0]), float(r[1, 1]), float(r[1, 2])
+    r20, r21, r22 = float(r[2, 0]), float(r[2, 1]), float(r[2, 2])
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q = ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
+    if q[0] < 0.0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return np.array(q)
+
+
+def quat_wxyz_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Rotation matrix of a quaternion (normalised here: a message's may be off by rounding)."""
+    n = w * w + x * x + y * y + z * z
+    s = 2.0 / n if n > 0.0 else 0.0
+    return np.array([
+        [1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+        [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
+        [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)],
+    ])
+
+
+def stamp_seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def state_from_msg(msg, out: RobotStateData | None = None) -> RobotStateData:
+    """A bruce_msgs/RobotState as RobotStateData (written into ``out`` when given)."""
+    s = out if out is not None else RobotStateData()
+    s.time = stamp_seconds(msg.header.stamp)
+    s.valid, s.reason = bool(msg.valid), msg.reason
+    p, o = msg.base_pose.position, msg.base_pose.orientation
+    s.base_pos = np.array((p.x, p.y, p.z))
+    s.base_rot = quat_wxyz_to_matrix(o.w, o.x, o.y, o.z)
+    lv, av = msg.base_twist.linear, msg.base_twist.angular
+    s.base_linvel = np.array((lv.x, lv.y, lv.z))
+    s.base_angvel = np.array((av.x, av.y, av.z))
+    s.q = np.array(msg.q, dtype=float)
+    s.dq = np.array(msg.dq, dtype=float)
+    s.contact = {"l": bool(msg.left_contact), "r": bool(msg.right_contact)}
+    c, cv = msg.com_position, msg.com_velocity
+    s.com_pos = np.array((c.x, c.y, c.z))
+    s.com_vel = np.array((cv.x, cv.y, cv.z))
+    s.dcm = np.array((msg.dcm.x, msg.dcm.y))
+    s.com_height = float(msg.dcm.z)
+    s.omega = float(msg.omega)
+    return s
+
+
+def state_to_msg(s: RobotStateData, msg) -> None:
+    """Fill a bruce_msgs/RobotState from RobotStateData (the header stamp is the caller's)."""
+    msg.valid, msg.reason = bool(s.valid), s.reason
+    p, o = msg.base_pose.position, msg.base_pose.orientation
+    p.x, p.y, p.z = float(s.base_pos[0]), float(s.base_pos[1]), float(s.base_pos[2])
+    o.w, o.x, o.y, o.z = s.base_quat_wxyz.tolist()
+    lv, av = msg.base_twist.linear, msg.base_twist.angular
+    lv.x, lv.y, lv.z = s.base_linvel.tolist()
+    av.x, av.y, av.z = s.base_angvel.tolist()
+    msg.q, msg.dq = s.q.tolist(), s.dq.tolist()
+    msg.left_contact, msg.right_contact = bool(s.contact["l"]), bool(s.contact["r"])
+    c, cv = msg.com_position, msg.com_velocity
+    c.x, c.y, c.z = s.com_pos.tolist()
+    cv.x, cv.y, cv.z = s.com_vel.tolist()
+    msg.dcm.x, msg.dcm.y = float(s.dcm[0]), float(s.dcm[1])
+    msg.dcm.z = float(s.com_height)
+    msg.omega = float(s.omega)
+
+
+class RateGate:
+    """Decimation on the robot's time: ``due(t)`` is true once per period, at the first time on or after each
+    multiple of the period (so decimated streams of several nodes share their stamps, e.g. at 10 ms)."""
+
+    TOLERANCE_S = 1e-6  # stamps this close to a multiple count as on it (nanosecond rounding)
+
+    def __init__(self, rate_hz: float):
+        self.period = 1.0 / rate_hz
+        self.next = -math.inf
+
+    def due(self, t: float) -> bool:
+        if t + self.TOLERANCE_S < self.next:
+            return False
+        self.next = (math.floor((t + self.TOLERANCE_S) / self.period) + 1) * self.period
+        return True

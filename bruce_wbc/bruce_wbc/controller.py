@@ -1,0 +1,236 @@
+"""The one control tick of the whole-body controller (no rclpy).
+
+``Controller.tick(state) -> ControlOutput``: the mode machine, the standing and
+walking references, the QP (eq. 8), the swing-leg IK compensation (eq. 15) and
+the actuator command (q_ref, dq_ref, tau_ff, kp, kd, mode). The WBC node and the
+in-process runner both call it; the node only converts messages.
+
+Modes (bruce_wbc.modes): IDLE holds the stand posture with joint PD (the robot
+on its stand); STANDING balances with the whole-body QP on both feet; WALKING
+follows the latest footstep plan (``set_plan``): stance and swing from the plan,
+the swing ankle on a regenerated trajectory to the planned foothold, the swing
+leg's joints PD-held around their IK solution. DAMPING, FALLEN and FAULT command
+damping. If the plan goes stale while walking, the controller finishes the
+current step at the last planned foothold and stands on both feet (the stopping
+fallback); only if that step does not end in time does it FAULT.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bruce_description import model as desc
+from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
+
+from . import modes
+from .core import WbcReference, WholeBodyController, yaw_matrix
+from .ik import LegIK
+from .walking import SIDE, WalkingReference
+
+LEGS = {"r": slice(0, 5), "l": slice(5, 10)}  # leg joints in JOINT_NAMES order
+
+
+@dataclass
+class ControlOutput:
+    command: ActuatorCommand
+    mode: int  # controller mode after this tick (ControllerStatus.MODE_*)
+    mode_changed: bool
+    reason: str
+    qp_status: int  # 1 = solved, 0 = no QP this tick (not balancing)
+    qp_us: float
+    tick_us: float  # this tick: model update + QP + swing trajectory + IK + command
+    swing_err: float | None  # |ankle reference - ankle| of the swing foot [m], walking only
+
+
+class Controller:
+    def __init__(self, p: dict, robot: desc.RobotModel | None = None):
+        self.p = p
+        self.core = WholeBodyController(p, robot)
+        self.robot = self.core.robot
+        self.machine = modes.ModeMachine(p)
+        self.walking_ref = WalkingReference(p, self.core.sole_to_ankle)
+        self.ik = LegIK(self.core.model, self.core.ankle_ids, self.core.robot_foot_offset)
+        n = desc.N_JOINTS
+        self._idle = ActuatorCommand(MODE_DIRECT_FORCE, self.robot.stand_joint_positions, np.zeros(n), np.zeros(n),
+                                     np.full(n, p["idle_kp"]), np.full(n, p["idle_kd"]))
+        self._kp = np.full(n, p["joint_kp"])
+        self._kd = np.full(n, p["joint_kd"])
+        self._zeros = np.zeros(n)
+        self.stand_ref: WbcReference | None = None
+        self.last_tau = np.zeros(n)
+        self.plan = None
+        self.plan_time = -math.inf  # state time of the latest usable plan
+        self.walk_start = -math.inf
+        self.touchdown_seen = False
+        self.swing_cmd = None  # (side, q_leg, dq_leg) of the swing leg's IK compensation
+        self.swing_err: float | None = None
+        self.stopping = False  # the plan went stale while walking: finishing the step on the last plan
+        self.qp_failures = 0
+        self.qp_status = 0
+        self.qp_us = 0.0
+        self.cpu_us = 0.0
+        self.warm_up()
+
+    def warm_up(self) -> None:
+        """One standing and one walking solve and an IK solve on the stand pose, so that the compiled
+        kernels are loaded (or compiled) now, with the array types of the real ticks, not at the first tick.
+        Leaves no state behind (the QP's warm start only)."""
+        core, robot = self.core, self.robot
+        qpos = robot.stand_qpos
+        w, x, y, z = qpos[3:7]
+        rot = desc.quat_to_matrix_wxyz(np.array([w, x, y, z]))
+        core.set_state(qpos[0:3], rot, np.zeros(3), np.zeros(3), qpos[7:], np.zeros(desc.N_JOINTS))
+        ref = self._standing_reference(0.0)
+        core.solve(ref)
+        p = core.pos_ankle["r"] + np.array([0.0, 0.0, 0.02])
+        ref.stance = {"l": True, "r": False}
+        ref.swing_pos = {"r": (p, np.zeros(3), np.zeros(3))}
+        ref.swing_yaw = {"r": 0.0}
+        ref.com_pos = np.array([math.nan, math.nan, ref.com_pos[2]])
+        ref.com_acc_ff = np.zeros(3)
+        core.solve(ref)
+        self.ik.solve(core.q, core.v, "r", p, np.zeros(3), 0.0)
+        self.ik.reset()
+
+    # inputs besides the state ------------------------------------------------
+    @property
+    def mode(self) -> int:
+        return self.machine.mode
+
+    @property
+    def reason(self) -> str:
+        return self.machine.reason
+
+    def request(self, mode: int) -> tuple[bool, str]:
+        return self.machine.request(mode)
+
+    def fault(self, reason: str) -> int:
+        """An external watchdog's verdict (e.g. the node's state watchdog)."""
+        return self.machine.fault(reason)
+
+    def set_plan(self, plan, t_plan: float) -> None:
+        """The latest footstep plan (bruce_planner.core.Plan), computed from the state of time ``t_plan``."""
+        if not plan.usable:
+            return  # a planner fault: the plan is not followed and goes stale
+        self.plan = plan
+        self.plan_time = t_plan
+        self.touchdown_seen = self.touchdown_seen or plan.touchdown
+
+    # the tick -----------------------------------------------------------------
+    def tick(self, s) -> ControlOutput:
+        """One command from one state estimate ``s`` (bruce_description.state.RobotStateData or the
+        estimator's output), stamped with the state's time."""
+        t0 = time.perf_counter()
+        c0 = time.thread_time()
+        m, p = self.machine, self.p
+        t = s.time
+        mode_before = m.mode
+        if p["auto_stand"] and mode_before == modes.IDLE and s.valid:
+            m.request(modes.STANDING)
+        qp_ok = True
+        self.qp_status, self.qp_us, self.swing_err = 0, 0.0, None
+        self.swing_cmd = None
+        balancing = s.valid and mode_before in (modes.STANDING, modes.WALKING)
+        plan_age = t - max(self.plan_time, self.walk_start)  # grace for the first plan after WALKING
+        if mode_before == modes.WALKING and plan_age > p["plan_timeout_s"] and not self.stopping:
+            self.stopping = True  # finish this step on the last plan, then stand
+            m.request(modes.STANDING)
+            m.reason = "footstep plan stale: finishing the step, then standing"
+        if balancing:
+            core = self.core
+            core.set_state(s.base_pos, s.base_rot, s.base_linvel, s.base_angvel, s.q, s.dq)
+            heading = s.heading
+            if self.stand_ref is None:
+                self.stand_ref = self._standing_reference(heading)
+            ref = self.stand_ref
+            if mode_before == modes.WALKING and self.plan is not None and self.plan_time >= self.walk_start:
+                ref = self._walking_reference(t, heading)
+            out = core.solve(ref)
+            self.qp_us, self.qp_status = out.solve_time_us, out.status
+            qp_ok = out.status == 1
+            if qp_ok:
+                self.last_tau = out.tau
+            else:
+                self.qp_failures += 1
+        touchdown = self.touchdown_seen or (self.stopping and self._fallback_touchdown(s, t))
+        cv = s.com_vel
+        mode = m.step(modes.Inputs(
+            time=t, state_valid=s.valid, state_age=0.0, tilt=s.tilt, any_contact=s.contact["l"] or s.contact["r"],
+            com_speed=math.hypot(float(cv[0]), float(cv[1])),
+            plan_age=-math.inf if self.stopping else plan_age, qp_ok=qp_ok, touchdown=touchdown,
+            stop_overrun=self.stopping and self._stop_overrun(t)))
+        self.touchdown_seen = False
+        changed = mode != mode_before
+        if changed:
+            if mode == modes.STANDING:
+                self.stand_ref = None  # a new standing reference from the next state
+                if self.stopping:
+                    m.reason = "standing: the footstep plan went stale while walking (stopped on both feet)"
+            if mode == modes.WALKING:
+                self.walk_start = t
+                self.plan = None
+                self.walking_ref.reset()
+                self.ik.reset()
+            if mode != modes.WALKING:
+                self.stopping = False
+        cmd = self._command(mode, s, t)
+        self.cpu_us = (time.thread_time() - c0) * 1e6
+        return ControlOutput(cmd, mode, changed, m.reason, self.qp_status, self.qp_us,
+                             (time.perf_counter() - t0) * 1e6, self.swing_err)
+
+    # references ------------------------------------------------------------------
+    def _standing_reference(self, heading: float) -> WbcReference:
+        core = self.core
+        feet = np.mean([core.data.oMf[f].translation for f in core.contact_ids], axis=0)
+        return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p["stand_com_height"]]), np.zeros(3),
+                            yaw_matrix(heading), {"l": True, "r": True})
+
+    def _walking_reference(self, t: float, heading: float) -> WbcReference:
+        core, plan = self.core, self.plan
+        cmd = plan.command
+        c, s = math.cos(heading), math.sin(heading)
+        vx, vy = float(cmd[0]), float(cmd[1])
+        v_cmd = (c * vx - s * vy, s * vx + c * vy)
+        ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com)
+        for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
+            q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
+            self.swing_cmd = (side, q_leg, dq_leg)
+            d = p_ref - core.pos_ankle[side]
+            self.swing_err = math.sqrt(float(d.dot(d)))
+        return ref
+
+    def _fallback_touchdown(self, s, t: float) -> bool:
+        """Without a planner: the step on the last plan ends when the swing foot touches after its apex."""
+        plan = self.plan
+        if plan is None:
+            return True  # nothing to finish
+        swing = "r" if SIDE[plan.stance] == "l" else "l"
+        return bool(s.contact[swing]) and t - plan.phase_start >= self.p["swing_apex_time"]
+
+    def _stop_overrun(self, t: float) -> bool:
+        plan = self.plan
+        end = (plan.phase_start + plan.duration) if plan is not None else self.walk_start
+        return t > end + self.p["stop_timeout_s"]
+
+    # the command -------------------------------------------------------------------
+    def _command(self, mode: int, s, t: float) -> ActuatorCommand:
+        if mode == modes.IDLE:
+            cmd = self._idle
+            return ActuatorCommand(cmd.mode, cmd.q_ref, cmd.dq_ref, cmd.tau_ff, cmd.kp, cmd.kd, stamp=t)
+        if mode in (modes.STANDING, modes.WALKING):
+            q_ref = np.array(s.q, dtype=float)
+            tau = np.clip(self.last_tau, -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT)
+            if mode == modes.WALKING and self.swing_cmd is not None:
+                side, q_leg, dq_leg = self.swing_cmd
+                leg = LEGS[side]
+                dq_ref, kp, kd = np.zeros(desc.N_JOINTS), self._kp.copy(), self._kd.copy()
+                q_ref[leg], dq_ref[leg] = q_leg, dq_leg
+                kp[leg], kd[leg] = self.p["swing_joint_kp"], self.p["swing_joint_kd"]
+                return ActuatorCommand(MODE_DIRECT_FORCE, q_ref, dq_ref, tau, kp, kd, stamp=t)
+            return ActuatorCommand(MODE_DIRECT_FORCE, q_ref, self._zeros, tau, self._kp, self._kd, stamp=t)
+        return ActuatorCommand(MODE_DAMPING, self._zeros, self._zeros, self._zeros, self._zeros,
+                               np.full(desc.N_JOINTS, self.p["damping_kd"]), stamp=t)
