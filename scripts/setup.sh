@@ -2,6 +2,7 @@
 # Idempotent set-up of the BRUCE walking stack:
 #   1. .venv with the pinned dependencies (requirements.txt)
 #   2. bruce_msgs built with ament_cmake/rosidl and installed into the venv prefix
+#   2b. tf2_msgs (TFMessage only: the wheels have no tf2_msgs) built and installed the same way
 #   3. the Python packages installed into the venv (editable)
 # Each step is skipped when its inputs have not changed (stamps in .venv/.bruce-stamps).
 set -euo pipefail
@@ -27,7 +28,7 @@ if ! fresh requirements "$req_hash"; then
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
   "$VENV/bin/python" -m pip install --quiet --progress-bar off -r "$ROOT/requirements.txt"
   stamp requirements "$req_hash"
-  rm -f "$STAMPS/msgs"  # rebuild the interfaces against the new wheels
+  rm -f "$STAMPS/msgs" "$STAMPS/tf2_msgs"  # rebuild the interfaces against the new wheels
 fi
 
 msgs_hash=$(hash_of "$ROOT"/bruce_msgs/CMakeLists.txt "$ROOT"/bruce_msgs/package.xml \
@@ -44,6 +45,25 @@ if ! fresh msgs "$msgs_hash"; then
   cmake --build "$build" -j "$(nproc)" > "$build/build.log" 2>&1 || { tail -50 "$build/build.log"; exit 1; }
   cmake --install "$build" > "$build/install.log" 2>&1 || { tail -50 "$build/install.log"; exit 1; }
   stamp msgs "$msgs_hash"
+fi
+
+# tf2_msgs/TFMessage (/tf, /tf_static): built like bruce_msgs, with bruce_msgs' fix for the wheels' include dirs
+tf2_hash=$(hash_of "$ROOT"/tf2_msgs/CMakeLists.txt "$ROOT"/tf2_msgs/package.xml "$ROOT"/tf2_msgs/msg/*.msg \
+  "$ROOT"/bruce_msgs/cmake/fix_wheel_include_dirs.cmake)
+if ! fresh tf2_msgs "$tf2_hash"; then
+  say "building tf2_msgs (TFMessage, ament_cmake + rosidl, about 20 s)"
+  build="$VENV/build/tf2_msgs"
+  rm -rf "$build"; mkdir -p "$build"
+  export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
+  cmake -S "$ROOT/tf2_msgs" -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
+    -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+    -DCMAKE_PROJECT_INCLUDE="$ROOT/bruce_msgs/cmake/fix_wheel_include_dirs.cmake" \
+    > "$build/configure.log" 2>&1 || { cat "$build/configure.log"; exit 1; }
+  cmake --build "$build" -j "$(nproc)" > "$build/build.log" 2>&1 || { tail -50 "$build/build.log"; exit 1; }
+  cmake --install "$build" > "$build/install.log" 2>&1 || { tail -50 "$build/install.log"; exit 1; }
+  "$VENV/bin/python" -c "from tf2_msgs.msg import TFMessage" \
+    || { echo "set-up failed: tf2_msgs was built but does not import" >&2; exit 1; }
+  stamp tf2_msgs "$tf2_hash"
 fi
 
 pkg_hash=$(hash_of $(for p in "${PY_PACKAGES[@]}"; do echo "$ROOT/$p/setup.py" "$ROOT/$p/setup.cfg" "$ROOT/$p/package.xml"; done))
