@@ -6,7 +6,14 @@ beside what the LIPM with the same planner allows.
   slats    the highest random slats crossed at 0.3 m/s for 6 s (bisection)
   speeds   the fastest forward / backward / lateral speed and yaw rate held for 10 s (ladder)
   mass     the largest mass scale of the simulated robot walked at 0.3 m/s (ladder)
-Writes DIR/robustness.json and DIR/robustness.md (the table).
+Writes DIR/robustness.json, DIR/robustness.md (the table) and DIR/robustness.png (the push grid as
+heatmaps: the recoverable impulse, and its ratio to the LIPM bound).
+
+Every cell is one task of bruce_bringup.sweep (local workers, default the cores, or a cluster by
+address): a bisection is a chain of dependent walks, so each (direction, phase) bisection is one
+task, the slats bisection another; each LIPM bound and each rung of a ladder is a task of its own (a
+ladder's result is its highest rung with every lower rung walked, as when it was walked in order).
+The results do not depend on the number of workers.
 """
 
 from __future__ import annotations
@@ -18,6 +25,28 @@ from pathlib import Path
 
 PUSH_DURATION = 0.1
 WALK_SPEED = 0.3
+WALK_FROM_S = 1.0  # the push walks: stand until then, then walk at WALK_SPEED
+PUSH_AFTER_S = 2.5  # the push comes at the first touchdown after this sim time, plus phase x T_nom
+RECOVER_S = 2.5  # survive this long after the push
+IMPULSE_HI = 8.0  # [N s] the push bisection's upper end
+SLATS_HI = 0.03  # [m] the slats bisection's upper end
+SLATS_ITERS, SLATS_ITERS_QUICK = 4, 3
+SLATS_DURATION_S, SLATS_SEED = 6.0, 1
+SPEED_DURATION_S = 11.0  # 1 s standing + 10 s held
+MASS_DURATION_S = 6.0
+LIPM_HI, LIPM_TOL = 20.0, 0.05  # [N s] the LIPM bisection's upper end and resolution
+LIPM_STEPS_BEFORE_PUSH = 4  # undisturbed nominal steps (of exactly T_nom) before the LIPM push
+LIPM_AFTER_S = 3.0
+LADDERS = {"forward": [(v, 0.0, 0.0) for v in (0.3, 0.4, 0.5)], "backward": [(-v, 0.0, 0.0) for v in (0.2, 0.3)],
+           "lateral": [(0.0, v, 0.0) for v in (0.1, 0.15, 0.2)], "yaw": [(0.0, 0.0, w) for w in (0.5, 0.75, 1.0)]}
+MASS_LADDER = (1.1, 1.2, 1.3)
+PARTS = ("pushes", "slats", "speeds", "mass")
+PHASES = (0.0, 0.2, 0.4, 0.6, 0.8)
+HEATMAP_FILE = "robustness.png"
+HEATMAP_SIZE_IN = (11.0, 4.8)
+HEATMAP_DPI = 110
+RATIO_CENTRE, RATIO_MIN_SPAN = 1.0, 0.05  # the ratio's colour scale: diverging around the LIPM bound
+LUMA, DARK_LUMA = (0.299, 0.587, 0.114), 0.5  # white labels on dark cells
 
 
 def _runner(**sim):
@@ -26,14 +55,15 @@ def _runner(**sim):
     return InprocRunner(sim_overrides={"sensor_noise": True, **sim})
 
 
-def push_survived(direction_deg: float, phase: float, impulse: float, seed: int = 0) -> bool:
-    """Walk at 0.3 m/s; at the first touchdown after 2.5 s plus phase x T_nom, push the torso
-    with impulse / 0.1 s N for 0.1 s in the world direction; survive 2.5 s more."""
+def push_survived(direction_deg: float, phase: float, impulse: float, seed: int = 0, walk_from_s: float = WALK_FROM_S,
+                  push_after_s: float = PUSH_AFTER_S, recover_s: float = RECOVER_S) -> bool:
+    """Walk at 0.3 m/s from walk_from_s; at the first touchdown after push_after_s plus phase x T_nom,
+    push the torso with impulse / 0.1 s N for 0.1 s in the world direction; survive recover_s more."""
     r = _runner(seed=seed)
-    r.run_until(1.0)
+    r.run_until(walk_from_s)
     r.set_command(WALK_SPEED, 0.0, 0.0)
     r.start_walking()
-    r.run_until(2.5)
+    r.run_until(push_after_s)
     n0 = r.planner.step_count
     while r.planner.step_count == n0 and not r.log.fell:
         r.tick()
@@ -41,7 +71,7 @@ def push_survived(direction_deg: float, phase: float, impulse: float, seed: int 
     f = impulse / PUSH_DURATION
     a = math.radians(direction_deg)
     r.schedule_push(t_push, (f * math.cos(a), f * math.sin(a), 0.0), PUSH_DURATION)
-    log = r.run_until(t_push + 2.5)
+    log = r.run_until(t_push + recover_s)
     return not log.fell
 
 
@@ -56,6 +86,23 @@ def bisect(fn, lo: float, hi: float, iters: int) -> float:
     return lo
 
 
+def push_cell(direction_deg: float, phase: float, iters: int, hi: float = IMPULSE_HI, seed: int = 0,
+              walk_from_s: float = WALK_FROM_S, push_after_s: float = PUSH_AFTER_S,
+              recover_s: float = RECOVER_S) -> dict:
+    """One push-grid cell (a sweep task): the bisection of the recoverable impulse, a chain of walks."""
+    got = bisect(lambda x: push_survived(direction_deg, phase, x, seed, walk_from_s, push_after_s, recover_s),
+                 0.0, hi, iters)
+    return {"direction_deg": direction_deg, "phase": phase, "impulse_Ns": got}
+
+
+def com_height() -> float:
+    from bruce_description.params import load_node_params
+    from bruce_wbc.config import NODE_NAME as WBC
+    from bruce_wbc.config import WBC_PARAMS
+
+    return load_node_params(WBC, WBC_PARAMS)["stand_com_height"]
+
+
 def lipm_bound(direction_deg: float, phase: float, com_height: float) -> float:
     from bruce_description.params import load_node_params
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
@@ -63,9 +110,15 @@ def lipm_bound(direction_deg: float, phase: float, com_height: float) -> float:
 
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)
     a = math.radians(direction_deg)
-    t_push = 4 * p["t_nom"] + phase * p["t_nom"]  # undisturbed nominal steps last exactly T_nom
-    return max_recoverable_impulse(p, com_height, (math.cos(a), math.sin(a)), lo=0.0, hi=20.0, tol=0.05,
-                                   t_push=t_push, duration=t_push + 3.0, cmd=(WALK_SPEED, 0.0, 0.0))
+    t_push = LIPM_STEPS_BEFORE_PUSH * p["t_nom"] + phase * p["t_nom"]  # nominal steps last exactly T_nom
+    return max_recoverable_impulse(p, com_height, (math.cos(a), math.sin(a)), lo=0.0, hi=LIPM_HI, tol=LIPM_TOL,
+                                   t_push=t_push, duration=t_push + LIPM_AFTER_S, cmd=(WALK_SPEED, 0.0, 0.0))
+
+
+def lipm_cell(direction_deg: float, phase: float, com_height: float) -> dict:
+    """One LIPM bound (a sweep task)."""
+    return {"direction_deg": direction_deg, "phase": phase, "lipm_bound_Ns": lipm_bound(direction_deg, phase,
+                                                                                        com_height)}
 
 
 def walks(duration: float, cmd, **sim) -> bool:
@@ -75,14 +128,56 @@ def walks(duration: float, cmd, **sim) -> bool:
     return not metrics(sc, run_inproc(sc))["fell"]
 
 
-def run(out_dir: Path, directions: int = 8, phases=(0.0, 0.2, 0.4, 0.6, 0.8), iters: int = 5, hi: float = 8.0,
-        quick: bool = False) -> dict:
-    from bruce_description.params import load_node_params
-    from bruce_wbc.config import NODE_NAME as WBC
-    from bruce_wbc.config import WBC_PARAMS
+def walk_cell(duration: float, cmd, **sim) -> dict:
+    """One rung of a ladder (a sweep task)."""
+    return {"walked": walks(duration, tuple(cmd), **sim)}
 
+
+def slats_cell(iters: int, hi: float = SLATS_HI, duration: float = SLATS_DURATION_S, seed: int = SLATS_SEED) -> dict:
+    """The slats bisection (a sweep task: a chain of walks)."""
+    h = bisect(lambda x: walks(duration, (WALK_SPEED, 0.0, 0.0), terrain="slats", terrain_height=x, seed=seed),
+               0.0, hi, iters)
+    return {"slats_max_height_m": h}
+
+
+def directions_deg(directions: int) -> list[float]:
+    return [360.0 * k / directions for k in range(directions)]
+
+
+def lipm_table(directions: int = 8, phases=PHASES, height: float | None = None, workers: int | None = None,
+               address: str | None = None) -> list[dict]:
+    """The LIPM bound per direction and phase, one sweep task each."""
+    from . import sweep
+
+    h = com_height() if height is None else height
+    cells = [{"direction_deg": d, "phase": float(ph), "com_height": h} for d in directions_deg(directions)
+             for ph in phases]
+    results = sweep.run(lipm_cell, cells, workers=workers, address=address, setup=(), label="LIPM bounds")
+    return [r.value if r.ok else {**r.params, "lipm_bound_Ns": None, "error": r.error} for r in results]
+
+
+def _ladder_best(rungs, walked) -> float:
+    """The highest rung with every lower rung walked (0 if the first did not); None (a failed task)
+    stops the ladder like a fall."""
+    best = 0.0
+    for rung, ok in zip(rungs, walked):
+        if not ok:
+            break
+        best = rung
+    return best
+
+
+def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: float = IMPULSE_HI,
+        quick: bool = False, workers: int | None = None, address: str | None = None, parts=PARTS, seed: int = 0,
+        walk_from_s: float = WALK_FROM_S, push_after_s: float = PUSH_AFTER_S, recover_s: float = RECOVER_S,
+        progress: bool = True) -> dict:
+    from . import sweep
+
+    unknown = set(parts) - set(PARTS)
+    if unknown:
+        raise ValueError(f"unknown parts {sorted(unknown)} (of {PARTS})")
     out_dir.mkdir(parents=True, exist_ok=True)
-    com_height = load_node_params(WBC, WBC_PARAMS)["stand_com_height"]
+    height = com_height()
     t0 = time.monotonic()
     res = {"walk_speed": WALK_SPEED, "push_duration_s": PUSH_DURATION, "bisection_iters": iters,
            "resolution_Ns": hi / 2 ** iters, "pushes": []}
@@ -90,57 +185,145 @@ def run(out_dir: Path, directions: int = 8, phases=(0.0, 0.2, 0.4, 0.6, 0.8), it
     def say(msg):
         print(f"[{time.monotonic() - t0:6.0f} s] {msg}", flush=True)
 
-    for k in range(directions):
-        d = 360.0 * k / directions
-        for ph in phases:
-            got = bisect(lambda x, d=d, ph=ph: push_survived(d, ph, x), 0.0, hi, iters)
-            bound = lipm_bound(d, ph, com_height)
-            res["pushes"].append({"direction_deg": d, "phase": ph, "impulse_Ns": got, "lipm_bound_Ns": bound,
-                                  "ratio": got / bound if bound > 0 else None})
-            say(f"push {d:5.1f} deg at phase {ph:.1f}: {got:.2f} N s (LIPM {bound:.2f} N s)")
-    heights = bisect(lambda h: walks(6.0, (WALK_SPEED, 0.0, 0.0), terrain="slats", terrain_height=h, seed=1),
-                     0.0, 0.03, 3 if quick else 4)
-    res["slats_max_height_m"] = heights
-    say(f"slats: {heights * 100:.1f} cm")
-    ladders = {"forward": [(v, 0.0, 0.0) for v in (0.3, 0.4, 0.5)], "backward": [(-v, 0.0, 0.0) for v in (0.2, 0.3)],
-               "lateral": [(0.0, v, 0.0) for v in (0.1, 0.15, 0.2)], "yaw": [(0.0, 0.0, w) for w in (0.5, 0.75, 1.0)]}
-    res["speeds"] = {}
-    for name, cmds in ladders.items():
-        best = 0.0
-        for c in cmds:
-            if not walks(11.0, c):
-                break
-            best = max(abs(x) for x in c)
-        res["speeds"][name] = best
-        say(f"speed {name}: {best}")
-    best = 1.0
-    for k in (1.1, 1.2, 1.3):
-        if not walks(6.0, (WALK_SPEED, 0.0, 0.0), mass_scale=k):
-            break
-        best = k
-    res["mass_scale_max"] = best
-    say(f"mass scale: {best}")
+    # the tasks, the longest first (they start in this order; the results do not depend on it)
+    tasks = []
+    slats_iters = SLATS_ITERS_QUICK if quick else SLATS_ITERS
+    if "slats" in parts:
+        tasks.append(sweep.Task(slats_cell, {"iters": slats_iters}, "slats"))
+    grid = [(d, float(ph)) for d in directions_deg(directions) for ph in phases] if "pushes" in parts else []
+    tasks += [sweep.Task(push_cell, {"direction_deg": d, "phase": ph, "iters": iters, "hi": hi, "seed": seed,
+                                     "walk_from_s": walk_from_s, "push_after_s": push_after_s,
+                                     "recover_s": recover_s}, "push") for d, ph in grid]
+    if "speeds" in parts:
+        tasks += [sweep.Task(walk_cell, {"duration": SPEED_DURATION_S, "cmd": list(c)}, f"speed {name}")
+                  for name, cmds in LADDERS.items() for c in cmds]
+    if "mass" in parts:
+        tasks += [sweep.Task(walk_cell, {"duration": MASS_DURATION_S, "cmd": [WALK_SPEED, 0.0, 0.0], "mass_scale": k},
+                             "mass") for k in MASS_LADDER]
+    tasks += [sweep.Task(lipm_cell, {"direction_deg": d, "phase": ph, "com_height": height}, "lipm") for d, ph in grid]
+
+    with sweep.Engine(workers, address, setup=(sweep.WARM_UP,), progress=progress) as eng:
+        say(f"{len(tasks)} tasks on {eng.n_workers} worker(s) ({'cluster ' + address if address else 'local'}); "
+            f"engine up in {eng.startup_s:.1f} s")
+        results = eng.run(tasks, label="bench robustness")
+        res |= {"engine": sweep.ENGINE, "workers": eng.n_workers, "address": address,
+                "engine_startup_s": round(eng.startup_s, 2)}
+    by = {}
+    for r in results:
+        by.setdefault(r.label, []).append(r)
+    bounds = {(r.params["direction_deg"], r.params["phase"]): (r.value["lipm_bound_Ns"] if r.ok else None)
+              for r in by.get("lipm", [])}
+    for r in by.get("push", []):
+        d, ph = r.params["direction_deg"], r.params["phase"]
+        got, bound = (r.value["impulse_Ns"] if r.ok else None), bounds.get((d, ph))
+        ratio = got / bound if (got is not None and bound) else None
+        res["pushes"].append({"direction_deg": d, "phase": ph, "impulse_Ns": got, "lipm_bound_Ns": bound,
+                              "ratio": ratio})
+        say(f"push {d:5.1f} deg at phase {ph:.1f}: {_fmt(got)} N s (LIPM {_fmt(bound)} N s)")
+    if "slats" in parts:
+        r = by["slats"][0]
+        res["slats_max_height_m"] = r.value["slats_max_height_m"] if r.ok else None
+        say(f"slats: {_fmt(None if not r.ok else r.value['slats_max_height_m'] * 100, '.1f')} cm")
+    if "speeds" in parts:
+        res["speeds"] = {}
+        for name, cmds in LADDERS.items():
+            rs = by[f"speed {name}"]
+            res["speeds"][name] = _ladder_best([max(abs(x) for x in c) for c in cmds],
+                                               [r.ok and r.value["walked"] for r in rs])
+            say(f"speed {name}: {res['speeds'][name]}")
+    if "mass" in parts:
+        res["mass_scale_max"] = _ladder_best(MASS_LADDER, [r.ok and r.value["walked"] for r in by["mass"]]) or 1.0
+        say(f"mass scale: {res['mass_scale_max']}")
+    res["failures"] = sweep.failures(results)
+    res["cells_wall_s"] = round(sum(r.wall_s for r in results), 1)
+    res["cells_cpu_s"] = round(sum(r.cpu_s for r in results), 1)
     res["wall_s"] = round(time.monotonic() - t0, 1)
     (out_dir / "robustness.json").write_text(json.dumps(res, indent=2))
     (out_dir / "robustness.md").write_text(table(res))
+    if res["pushes"]:
+        heatmap(res, out_dir / HEATMAP_FILE)
     print(table(res))
     return res
 
 
-def table(res: dict) -> str:
+def _fmt(v, spec: str = ".2f") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _grid(res: dict):
     phases = sorted({p["phase"] for p in res["pushes"]})
     dirs = sorted({p["direction_deg"] for p in res["pushes"]})
-    cell = {(p["direction_deg"], p["phase"]): p for p in res["pushes"]}
-    lines = ["| direction | " + " | ".join(f"phase {ph:.1f}" for ph in phases) + " |",
-             "|---|" + "---|" * len(phases)]
-    for d in dirs:
-        row = [f"{cell[(d, ph)]['impulse_Ns']:.2f} ({cell[(d, ph)]['lipm_bound_Ns']:.2f})" for ph in phases]
-        lines.append(f"| {d:.0f} deg | " + " | ".join(row) + " |")
-    lines.append("")
-    lines.append("Largest recoverable 0.1 s push impulse [N s] walking at 0.3 m/s (the LIPM bound with the same "
-                 "planner in brackets); 0 deg = forward, 90 deg = left.")
-    worst = min(p["impulse_Ns"] for p in res["pushes"]) if res["pushes"] else math.nan
-    slats = res.get("slats_max_height_m", 0.0) * 100
-    lines.append(f"Worst phase and direction: {worst:.2f} N s. Slats crossed: {slats:.1f} cm. Speeds held 10 s: "
-                 f"{res.get('speeds')}. Mass scale walked: {res.get('mass_scale_max')}.")
+    return dirs, phases, {(p["direction_deg"], p["phase"]): p for p in res["pushes"]}
+
+
+def table(res: dict) -> str:
+    dirs, phases, cell = _grid(res)
+    lines = []
+    if dirs:
+        lines += ["| direction | " + " | ".join(f"phase {ph:.1f}" for ph in phases) + " |",
+                  "|---|" + "---|" * len(phases)]
+        for d in dirs:
+            row = [f"{_fmt(cell[(d, ph)]['impulse_Ns'])} ({_fmt(cell[(d, ph)]['lipm_bound_Ns'])})" for ph in phases]
+            lines.append(f"| {d:.0f} deg | " + " | ".join(row) + " |")
+        lines.append("")
+        lines.append("Largest recoverable 0.1 s push impulse [N s] walking at 0.3 m/s (the LIPM bound with the same "
+                     "planner in brackets); 0 deg = forward, 90 deg = left.")
+    got = [p["impulse_Ns"] for p in res["pushes"] if p["impulse_Ns"] is not None]
+    worst = min(got) if got else math.nan
+    slats = res.get("slats_max_height_m")
+    lines.append(f"Worst phase and direction: {worst:.2f} N s. Slats crossed: "
+                 f"{_fmt(None if slats is None else slats * 100, '.1f')} cm. Speeds held 10 s: {res.get('speeds')}. "
+                 f"Mass scale walked: {res.get('mass_scale_max')}.")
+    if res.get("workers"):
+        lines.append(f"{res['wall_s']} s wall on {res['workers']} worker(s) (cells: {res.get('cells_wall_s')} s wall, "
+                     f"{res.get('cells_cpu_s')} s CPU).")
+    for f in res.get("failures", []):
+        lines.append(f"- FAILED {f['label']} {f['params']}: {f['error']}")
     return "\n".join(lines) + "\n"
+
+
+def heatmap(res: dict, path: Path) -> Path:
+    """The push grid, direction x phase: the recoverable impulse [N s] and its ratio to the LIPM bound
+    (a failed cell is blank)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    dirs, phases, cell = _grid(res)
+
+    def grid(key):
+        return np.array([[np.nan if cell[(d, ph)][key] is None else cell[(d, ph)][key] for ph in phases]
+                         for d in dirs], dtype=float)
+
+    from matplotlib.colors import TwoSlopeNorm
+
+    ratio = grid("ratio")
+    finite = ratio[np.isfinite(ratio)]
+    lo = min(finite.min(), RATIO_CENTRE - RATIO_MIN_SPAN) if finite.size else RATIO_CENTRE - RATIO_MIN_SPAN
+    hi = max(finite.max(), RATIO_CENTRE + RATIO_MIN_SPAN) if finite.size else RATIO_CENTRE + RATIO_MIN_SPAN
+    panels = ((grid("impulse_Ns"), "recoverable impulse [N s]", "viridis", None),
+              (ratio, "ratio to the LIPM bound (1 = the bound)", "RdBu", TwoSlopeNorm(RATIO_CENTRE, lo, hi)))
+    fig, axes = plt.subplots(1, 2, figsize=HEATMAP_SIZE_IN)
+    for ax, (z, title, cmap, norm) in zip(axes, panels):
+        im = ax.imshow(z, origin="lower", aspect="auto", cmap=cmap, norm=norm)
+        for i in range(len(dirs)):
+            for j in range(len(phases)):
+                if np.isfinite(z[i, j]):
+                    r, g, b, _a = im.cmap(im.norm(z[i, j]))
+                    dark = LUMA[0] * r + LUMA[1] * g + LUMA[2] * b < DARK_LUMA
+                    ax.text(j, i, f"{z[i, j]:.2f}", ha="center", va="center", fontsize=8,
+                            color="white" if dark else "black")
+        ax.set_xticks(range(len(phases)), [f"{ph:.1f}" for ph in phases])
+        ax.set_yticks(range(len(dirs)), [f"{d:.0f}" for d in dirs])
+        ax.set_xlabel("gait phase at the push [fraction of T_nom]")
+        ax.set_ylabel("push direction [deg] (0 forward, 90 left)")
+        ax.set_title(title)
+        fig.colorbar(im, ax=ax)
+    fig.suptitle(f"Push recovery walking at {res['walk_speed']} m/s, {res['push_duration_s']} s pushes "
+                 f"(bisection resolution {res['resolution_Ns']:.2f} N s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=HEATMAP_DPI)
+    plt.close(fig)
+    return path
