@@ -3,3 +3,6 @@
 /**:
   ros__parameters:
     control_rate_hz: 500.0  # the control loop's rate: sensors published, the state estimated and torques commanded once per period [Hz] (the paper: 500)
+    step_length_max: 0.2  # reachability: |l_x| of a step in its frame [m]
+    step_width_min: 0.05  # reachability: inner lateral bound of a step (the legs never cross) [m]
+    step_width_max: 0.25  # reachability: outer lateral bound of a step [m]

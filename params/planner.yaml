@@ -1,6 +1,8 @@
 # bruce_planner: generated from bruce_planner.config.PLANNER_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_planner:
   ros__parameters:
+    cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
+    sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
     n_steps: 3  # preview steps N_s (the paper: 3 works best)
     w_b: [100.0, 100.0]  # DCM-offset weight W_b (x, y), Table I
     w_l: [1.0, 1.0]  # step weight W_l (x, y), Table I
@@ -10,9 +12,6 @@ bruce_planner:
     t_max: 0.3  # longest adapted step [s]
     adapt_cutoff: 0.05  # stop adapting when less than this remains of the step [s]
     step_width: 0.14  # nominal step width w (lateral distance of the feet) [m]
-    step_length_max: 0.2  # reachability: |l_x| in the step frame [m]
-    step_width_min: 0.05  # reachability: inner lateral bound (legs never cross) [m]
-    step_width_max: 0.25  # reachability: outer lateral bound [m]
     t_min_contact: 0.12  # a touchdown is accepted only after this much of the step (after the swing apex, so that blind walking lands on a higher step instead of pushing into it) [s]
     early_contact_window: 0.12  # ... and only this close to the planned end [s]
     max_overrun: 0.15  # no touchdown this long after the planned end -> fault [s]

@@ -1,10 +1,12 @@
 # bruce_sim: generated from bruce_sim.config.SIM_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_sim:
   ros__parameters:
+    cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
+    sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
     physics_dt: 0.0005  # physics step [s]
     clock_rate_hz: 100.0  # /clock publish rate [Hz] (the nodes stamp their outputs with the state's time; /clock serves timers, watchdogs and tools, and each message costs every use_sim_time node)
     time_mode: "realtime"  # realtime: paced to the wall clock; lockstep: waits for the command of each tick
-    lockstep_timeout_s: 0.1  # wall time to wait for a tick's command before advancing anyway (counted)
+    lockstep_timeout_s: 1.0  # wall time to wait for a tick's command before advancing anyway (counted): a stalled controller costs one period of the robot's time per timeout, so a pause of the machine shorter than this changes nothing
     wait_for_first_command: true  # hold time at 0 (robot in its start pose, sensors published) until the first valid command arrives, like a robot on its stand
     start_paused: false  # start paused (sensors published at t = 0) until a /sim/step request resumes: an observer, e.g. a scenario's probe, connects before the robot's time starts
     real_time_factor: 1.0  # target sim/wall ratio in realtime mode

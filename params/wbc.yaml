@@ -1,6 +1,8 @@
 # bruce_wbc: generated from bruce_wbc.config.WBC_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_wbc:
   ros__parameters:
+    cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
+    sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
     lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
     lin_kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]
     lin_kd: [5.0, 5.0, 10.0]  # linear momentum Kd on the CoM velocity [1/s]
@@ -44,8 +46,8 @@ bruce_wbc:
     rearm_tilt: 0.35  # a STANDING request re-arms only below this tilt [rad]
     no_contact_timeout: 0.5  # no foot contact for this long -> FALLEN [s]
     qp_fail_ticks: 5  # QP failures in a row (previous torques held) before FAULT
-    settle_speed: 0.05  # walking -> standing once the CoM is slower than this [m/s]
     idle_kp: 60.0  # IDLE: joint stiffness holding the stand posture (the BEAR start-up position gain) [N m/rad]
     idle_kd: 1.0  # IDLE: joint damping holding the stand posture [N m s/rad]
+    stop_adapt_cutoff_s: 0.05  # stopping without a plan: the capture step's foothold is no longer moved in the last this of the step [s]
     stop_timeout_s: 0.15  # footstep plan stale while walking: the last step must end this long after its planned end, else FAULT [s]
     damping_kd: 1.0  # joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]

@@ -49,11 +49,71 @@ def test_common_file_holds_every_shared_parameter_at_its_default():
         assert values[p.name] == p.default, p.name
 
 
-def test_missing_key_is_named():
+def test_a_missing_key_takes_its_default_and_require_all_names_it():
     values = load_params_file(PARAMS / "sim.yaml", SIM_NODE)
     del values["physics_dt"]
+    assert resolve(SIM_NODE, SIM_PARAMS, values)["physics_dt"] == next(p.default for p in SIM_PARAMS
+                                                                         if p.name == "physics_dt")
     with pytest.raises(ParameterError, match=r"bruce_sim\.physics_dt: missing"):
-        resolve(SIM_NODE, SIM_PARAMS, values)
+        resolve(SIM_NODE, SIM_PARAMS, values, require_all=True)
+
+
+# --- what a node process is started with (issue 15.6): one rule for the nodes and the in-process loader -----
+def _sources(tmp_path, text: str, *extra: str):
+    from bruce_description.params import check_parameter_sources
+
+    f = tmp_path / "p.yaml"
+    f.write_text(text)
+    check_parameter_sources({PLANNER_NODE: PLANNER_PARAMS}, ["prog", "--ros-args", "--params-file", str(f), *extra])
+
+
+@pytest.mark.parametrize("text,extra,match", [
+    ("bruce_planner:\n  ros__parameters:\n    max_vxx: 0.3\n", (), r"bruce_planner\.max_vxx: unknown parameter"),
+    ("bruce_plannr:\n  ros__parameters:\n    max_vx: 0.3\n", (), r"section 'bruce_plannr' names no node"),
+    ("/**:\n  ros__parameters:\n    no_such_key: 1\n", (), r"no_such_key: no node of this process declares it"),
+    ("bruce_planner: [\n", (), r"not valid YAML \(line 2\)"),
+    ("bruce_planner:\n  nothing: 1\n", (), r"has no ros__parameters"),
+    ("", ("-p", "max_vxx:=0.3"), r"-p max_vxx: no node of this process declares it"),
+    ("", ("-p", "bruce_planner:foo:=1"), r"-p bruce_planner:foo: unknown parameter"),
+])
+def test_parameter_sources_of_a_node_process_are_checked(tmp_path, text, extra, match):
+    with pytest.raises(ParameterError, match=match):
+        _sources(tmp_path, text, *extra)
+
+
+def test_good_parameter_sources_pass(tmp_path):
+    _sources(tmp_path, "bruce_planner:\n  ros__parameters:\n    max_vx: 0.3\n/**:\n  ros__parameters:\n"
+             "    control_rate_hz: 500.0\n    use_sim_time: true\n", "-p", "max_vx:=0.4", "-p", "use_sim_time:=true")
+
+
+def test_a_missing_parameter_file_is_one_line_naming_it(tmp_path):
+    from bruce_description.params import check_parameter_sources
+
+    with pytest.raises(ParameterError, match=r"nope\.yaml: cannot read the parameter file"):
+        check_parameter_sources({PLANNER_NODE: PLANNER_PARAMS}, ["--ros-args", "--params-file",
+                                                                 str(tmp_path / "nope.yaml")])
+
+
+def test_node_processes_refuse_an_unknown_key_and_take_overrides_on_the_defaults(ros_domain, tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bruce_planner:\n  ros__parameters:\n    max_vxx: 0.3\n")
+    for args in (["--params-file", str(bad)], ["-p", "max_vxx:=0.3"]):
+        out = subprocess.run([sys.executable, "-m", "bruce_planner.node", "--ros-args", *args], capture_output=True,
+                             text=True, timeout=60)
+        assert out.returncode == 2 and "max_vxx" in out.stderr and "Traceback" not in out.stderr, out.stderr
+    # an override on top of the defaults (no file): the node starts and runs until stopped
+    proc = subprocess.Popen([sys.executable, "-m", "bruce_planner.node", "--ros-args", "-p", "max_vx:=0.3"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=4.0)
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=10)
+    assert "parameter error" not in out and proc.returncode == 0, out
 
 
 @pytest.mark.parametrize("key,value,match", [

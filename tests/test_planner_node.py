@@ -57,6 +57,26 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     last = plans[-1]
     assert len(last.footholds) == 3 and 0.18 - 1e-9 <= last.step_duration <= 0.30 + 1e-9
     assert rate > 50  # replans at its own timer (500 Hz nominal; a loaded CI machine is slower)
+    # /diagnostics reports what /cmd_vel did (issue 15.8): the NaN rejected, a 100 m/s command clamped
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, _qos(10))
+    fast = Twist()
+    fast.linear.x = 100.0
+    pub_cmd.publish(fast)
+
+    def planner_diag():
+        for d in reversed(diags):
+            for st in d.status:
+                if st.name.startswith("bruce_planner"):
+                    return {kv.key: kv.value for kv in st.values}
+        return {}
+
+    assert spin_until(node, lambda: int(planner_diag().get("cmd_vel_clamped", 0)) >= 1, 10.0), planner_diag()
+    vals = planner_diag()
+    assert int(vals["cmd_vel_rejected"]) >= 1 and vals["walking"] == "True"
+    assert float(vals["cmd_target"].split(",")[0]) == pytest.approx(0.5)  # max_vx
     # Stale state: no new plans, and the status says why.
     feeding["on"] = False
     assert spin_until(node, lambda: any("stale" in s.reason for s in status[-3:]), 10.0)

@@ -204,3 +204,40 @@ def test_stands_under_pd_hold_for_10_s_in_lockstep(rclpy_node, node_process):
 def test_stands_under_pd_hold_for_10_s_in_realtime(rclpy_node, node_process):
     """Opt-in: on a loaded 2-core machine a >20 ms command stall trips the watchdog (by design)."""
     _stand_for_10_s(rclpy_node, node_process, "realtime")
+
+
+def test_a_command_stamped_ahead_of_the_sim_clock_is_rejected_and_lockstep_still_waits(rclpy_node, node_process):
+    """Issue 15.1: a command from the future used to release lockstep for good (the sim then free-ran)."""
+    node_process(SIM, PARAMS / "sim.yaml", "-p", "time_mode:=lockstep", "-p", "diagnostics_rate_hz:=20.0",
+                 "-p", "lockstep_timeout_s:=5.0")
+    probe = Probe(rclpy_node)
+    answered = set()
+    state = {"answer": True, "last": None}
+
+    def control():
+        for js in probe.msgs["js"]:
+            t = js.header.stamp.sec + js.header.stamp.nanosec * 1e-9
+            state["last"] = js.header.stamp
+            if state["answer"] and t not in answered:
+                answered.add(t)
+                probe.pub.publish(probe.hold_command(js.header.stamp))
+        probe.msgs["js"].clear()
+        return len(answered) >= 100
+
+    assert spin_until(rclpy_node, control, 60.0), len(answered)
+    from builtin_interfaces.msg import Time
+
+    last = state["last"]
+    probe.pub.publish(probe.hold_command(Time(sec=last.sec + 1000, nanosec=last.nanosec)))
+    state["answer"] = False  # from now on nobody answers: lockstep must wait
+
+    def diag_future():
+        control()
+        return int(probe.diag()[0].get("future_commands", 0)) >= 1
+
+    assert spin_until(rclpy_node, diag_future, 10.0), probe.diag()
+    t0 = float(probe.diag()[0]["sim_time"])
+    spin_until(rclpy_node, lambda: control() and False, 1.0)  # a second with no answers
+    assert float(probe.diag()[0]["sim_time"]) - t0 <= 2 * control_period() + 1e-9, probe.diag()
+    values = probe.diag()[0]
+    assert int(values["rejected_commands"]) == int(values["future_commands"]) == 1

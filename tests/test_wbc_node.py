@@ -24,7 +24,8 @@ def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_proces
     node.create_subscription(Odometry, "sim/ground_truth", truth.append, reliable_qos())
     est = node_process("bruce_estimator.node", PARAMS / "estimator.yaml", "-p", "use_sim_time:=true")
     node_process("bruce_wbc.node", PARAMS / "wbc.yaml", "-p", "use_sim_time:=true")
-    node_process("bruce_sim.node", PARAMS / "sim.yaml", "-p", "time_mode:=lockstep")
+    # a short lockstep timeout: with the estimator dead the sim's time moves on, one period per timeout
+    node_process("bruce_sim.node", PARAMS / "sim.yaml", "-p", "time_mode:=lockstep", "-p", "lockstep_timeout_s:=0.05")
 
     def sim_time():
         return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0

@@ -2,7 +2,7 @@
 
 import math
 
-from bruce_description.params import Param
+from bruce_description.params import REALTIME_PARAMS, Param
 
 NODE_NAME = "bruce_bear_driver"
 SENSOR_NODE_NAME = "bruce_sensor_board"
@@ -14,6 +14,7 @@ _MOTOR_LIMITS_MIN = [-math.pi / 2, -3.0, -3.0, -3.0, -3.0] * 2
 _MOTOR_LIMITS_MAX = [math.pi / 2, 3.0, 3.0, 3.0, 3.0] * 2
 
 DRIVER_PARAMS = (
+    *REALTIME_PARAMS,
     Param("port", "str", "/dev/ttyUSB0", "serial device of the RS-485 dongle"),
     Param("baud", "int", 8000000, "bus baud rate", min=9600, max=12000000),
     Param("port_wait_s", "float", 10.0, "wait this long for the serial device to appear [s]", min=0.0, max=600.0),

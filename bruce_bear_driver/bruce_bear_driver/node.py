@@ -178,7 +178,7 @@ class BearDriverNode:
 
 
 def main(argv=None) -> int:
-    return ros_runtime.node_main(BearDriverNode, NODE_NAME, argv)
+    return ros_runtime.node_main(BearDriverNode, NODE_NAME, argv, DRIVER_PARAMS)
 
 
 if __name__ == "__main__":

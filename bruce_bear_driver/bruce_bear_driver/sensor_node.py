@@ -93,7 +93,7 @@ class SensorBoardNode:
 
 
 def main(argv=None) -> int:
-    return ros_runtime.node_main(SensorBoardNode, SENSOR_NODE_NAME, argv)
+    return ros_runtime.node_main(SensorBoardNode, SENSOR_NODE_NAME, argv, SENSOR_PARAMS)
 
 
 if __name__ == "__main__":

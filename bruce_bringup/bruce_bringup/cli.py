@@ -338,9 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--graph", action="store_true", help="every node its own process over DDS (default)")
     mode.add_argument("--inproc", action="store_true", help="all cores in this process, lockstep, no DDS")
     sc.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
-    sc.add_argument("--cmd", default="0,0,0", help="VX,VY,WZ or a file of 't vx vy wz' lines")
+    sc.add_argument("--cmd", default="0,0,0", help="VX,VY,WZ (or VX VY WZ) or a file of 't vx vy wz' lines")
     sc.add_argument("--push", action="append", default=[], metavar="FX,FY,T0,DUR",
-                    help="world-frame force on the torso [N] from T0 for DUR s (repeatable)")
+                    help="world-frame force on the torso [N] from T0 for DUR s (repeatable; -12,0,8,0.1 works)")
     sc.add_argument("--walk-at", type=float, default=1.0, help="request WALKING at this sim time [s]")
     sc.add_argument("--stand-only", action="store_true", help="never walk")
     sc.add_argument("--stand-at", type=float, default=None, help="request STANDING at this sim time [s]")
@@ -430,8 +430,43 @@ FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "ba
              "status": "status:main"}
 
 
+NUMERIC_LISTS = {"--cmd": 3, "--push": 4}  # options whose value is a list of numbers (may start with a minus)
+
+
+def _numeric(token: str) -> bool:
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return False
+
+
+def join_numeric_options(argv: list) -> list:
+    """Negative numbers as users type them: ``--cmd -0.2,0.1,0`` or ``--cmd -0.2 0.1 0`` (argparse would read a
+    leading minus as an option) become ``--cmd=-0.2,0.1,0``; ``--cmd=...`` and files pass unchanged."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        n = NUMERIC_LISTS.get(a)
+        if n is not None and i + 1 < len(argv):
+            nxt = argv[i + 1]
+            parts = nxt.split(",")
+            if len(parts) == n and all(_numeric(x) for x in parts):
+                out.append(f"{a}={nxt}")
+                i += 2
+                continue
+            group = argv[i + 1:i + 1 + n]
+            if len(group) == n and all(_numeric(x) for x in group):
+                out.append(f"{a}={','.join(group)}")
+                i += 1 + n
+                continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = join_numeric_options(list(sys.argv[1:] if argv is None else argv))
     # record/play/teleop/status own their options: hand them everything after their name
     i = 0
     while i < len(argv) and argv[i].startswith("-"):

@@ -57,6 +57,17 @@ class ControlContainer:
 def main(argv=None) -> int:
     import rclpy
 
+    from bruce_estimator.config import ESTIMATOR_PARAMS
+    from bruce_estimator.config import NODE_NAME as EST
+    from bruce_planner.config import NODE_NAME as PLAN
+    from bruce_planner.config import PLANNER_PARAMS
+    from bruce_wbc.config import NODE_NAME as WBC
+    from bruce_wbc.config import WBC_PARAMS
+
+    error = ros_runtime.check_parameters({EST: ESTIMATOR_PARAMS, PLAN: PLANNER_PARAMS, WBC: WBC_PARAMS}, argv)
+    if error:
+        print(f"{NAME}: parameter error: {error}", file=sys.stderr)
+        return 2
     stop = ros_runtime.init(argv)
     try:
         c = ControlContainer()
@@ -64,6 +75,7 @@ def main(argv=None) -> int:
         print(f"{NAME}: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    ros_runtime.apply_realtime(c.wbc.p, c.wbc.log)  # the process's settings: the WBC node's parameters
     return ros_runtime.run_nodes(c.nodes, stop, before_shutdown=c.wbc.on_shutdown)
 
 

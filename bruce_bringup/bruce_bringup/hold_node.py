@@ -30,7 +30,12 @@ def main(argv=None) -> int:
     from bruce_description.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import JointCommand
 
-    stop = ros_runtime.init(sys.argv if argv is None else argv)
+    argv = sys.argv if argv is None else argv
+    error = ros_runtime.check_parameters({NODE_NAME: HOLD_PARAMS}, argv)
+    if error:
+        print(f"{NODE_NAME}: parameter error: {error}", file=sys.stderr)
+        return 2
+    stop = ros_runtime.init(argv)
     node = Node(NODE_NAME)
     try:
         p = declare_and_load(node, HOLD_PARAMS)

@@ -48,6 +48,8 @@ class Param:
         """Return the value converted to its kind, or raise ParameterError."""
         key = f"{node}.{self.name}"
         kind = self.kind
+        if value is None and kind.endswith("_array"):
+            value = []  # rclpy reads an empty array parameter back as None
         if kind == "float":
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{key}: expected a number, got {value!r}")
@@ -103,9 +105,9 @@ class Param:
 
 
 def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
-            require_all: bool = True) -> dict[str, Any]:
-    """Validate ``values`` against ``schema``; unknown keys and (if require_all)
-    missing keys are errors. Returns a complete dict of checked values."""
+            require_all: bool = False) -> dict[str, Any]:
+    """Validate ``values`` against ``schema``: an unknown key is an error naming it; a missing one takes its
+    default (or, with ``require_all``, is an error too). Returns a complete dict of checked values."""
     known = {p.name for p in schema}
     unknown = sorted(set(values) - known)
     if unknown:
@@ -157,14 +159,30 @@ def load_node_params(node: str, schema: Sequence[Param], path: str | Path | None
         values.update({k: v for k, v in load_params_file(common, "/**").items() if k in shared})
     values.update(load_params_file(path, node))
     values.update(overrides or {})
-    return resolve(node, schema, values, require_all=True)
+    return resolve(node, schema, values)
 
 
 # Graph-wide parameters (declared by every node that uses them, one value in params/common.yaml).
 CONTROL_RATE = Param("control_rate_hz", "float", 500.0, "the control loop's rate: sensors published, the state "
                      "estimated and torques commanded once per period [Hz] (the paper: 500)", min=50.0, max=2000.0,
                      shared=True)
-SHARED_PARAMS = (CONTROL_RATE,)
+# the legs' reach (the planner's step box, eq. 5d; the controller's own stopping step)
+STEP_LENGTH_MAX = Param("step_length_max", "float", 0.20, "reachability: |l_x| of a step in its frame [m]", min=0.0,
+                        max=1.0, shared=True)
+STEP_WIDTH_MIN = Param("step_width_min", "float", 0.05, "reachability: inner lateral bound of a step (the legs "
+                       "never cross) [m]", min=0.0, max=1.0, shared=True)
+STEP_WIDTH_MAX = Param("step_width_max", "float", 0.25, "reachability: outer lateral bound of a step [m]", min=0.0,
+                       max=1.0, shared=True)
+REACH_PARAMS = (STEP_LENGTH_MAX, STEP_WIDTH_MIN, STEP_WIDTH_MAX)
+SHARED_PARAMS = (CONTROL_RATE, *REACH_PARAMS)
+
+# Real-time hygiene of a control process (what ros2_control does for its loop): declared by the nodes that
+# are a process's root (the sim, bruce-control's WBC node, the stand-alone controllers, the BEAR driver).
+CPU_AFFINITY = Param("cpu_affinity", "int_array", [], "pin every thread of this process to these CPUs "
+                     "([] = no pinning)", min=0, max=1023)
+SCHED_PRIORITY = Param("sched_fifo_priority", "int", 0, "run every thread of this process under SCHED_FIFO at "
+                       "this priority (0 = the normal scheduler; needs CAP_SYS_NICE)", min=0, max=99)
+REALTIME_PARAMS = (CPU_AFFINITY, SCHED_PRIORITY)
 
 
 # rclpy side ---------------------------------------------------------------
@@ -191,8 +209,6 @@ def declare_and_load(node, schema: Sequence[Param]) -> dict[str, Any]:
         "str_array": ParameterType.PARAMETER_STRING_ARRAY,
     }
     name = node.get_name()
-    overrides = getattr(node, "_parameter_overrides", {}) or {}
-    given = {k for k in overrides if k != "use_sim_time"}
     values = {}
     for p in schema:
         desc = ParameterDescriptor(description=p.description, type=types[p.kind])
@@ -200,11 +216,89 @@ def declare_and_load(node, schema: Sequence[Param]) -> dict[str, Any]:
             desc.floating_point_range = [FloatingPointRange(from_value=float(p.min), to_value=float(p.max))]
         if p.kind == "int" and p.min is not None and p.max is not None:
             desc.integer_range = [IntegerRange(from_value=int(p.min), to_value=int(p.max), step=1)]
-        default = p.default
         try:
-            param = node.declare_parameter(p.name, default, desc)
+            param = node.declare_parameter(p.name, p.default, desc)
         except Exception as exc:  # wrong type in the file, out of the declared range
             raise ParameterError(f"{name}.{p.name}: {exc}") from exc
         values[p.name] = param.value
-    return resolve(name, schema, {k: v for k, v in values.items()
-                                  if k in given or not given}, require_all=bool(given))
+    return resolve(name, schema, values, require_all=True)
+
+
+# what a process was started with -----------------------------------------------------------------
+ALWAYS_KNOWN = {"use_sim_time"}  # rclpy's own parameters
+
+
+def ros_parameter_sources(argv: Sequence[str]) -> tuple[list[Path], list[tuple[str | None, str]]]:
+    """The ``--params-file`` paths and the ``-p [node:]key:=value`` overrides among ``argv``'s ROS arguments
+    (after ``--ros-args``, up to ``--``), in order. No rclpy."""
+    files, overrides = [], []
+    in_ros, i = False, 0
+    args = list(argv)
+    while i < len(args):
+        a = args[i]
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a == "--params-file" and i + 1 < len(args):
+            files.append(Path(args[i + 1]))
+            i += 1
+        elif in_ros and a in ("-p", "--param") and i + 1 < len(args):
+            lhs = args[i + 1].split(":=", 1)[0]
+            node, _, key = lhs.rpartition(":")
+            overrides.append((node or None, key))
+            i += 1
+        i += 1
+    return files, overrides
+
+
+def _section_node(section: str) -> str:
+    """The node a parameter-file section addresses: its last path component ('**' for a wildcard)."""
+    return section.strip("/").rsplit("/", 1)[-1] or "**"
+
+
+def check_parameter_sources(nodes: Mapping[str, Sequence[Param]], argv: Sequence[str]) -> None:
+    """The same rule as the in-process loader, for a process about to start ``nodes`` (name -> schema):
+    every parameter file must exist and parse, each of its sections must name a node of this process (or
+    be a wildcard), and every key must be one a node it addresses declares; a wildcard key must be one
+    that some node of the process declares, or a graph-wide one (``SHARED_PARAMS``). Raises a one-line
+    ParameterError naming the file, the section or node.key."""
+    known = {n: {p.name for p in schema} | ALWAYS_KNOWN for n, schema in nodes.items()}
+    anywhere = set().union(*known.values()) | {p.name for p in SHARED_PARAMS}
+    files, overrides = ros_parameter_sources(argv)
+    for path in files:
+        try:
+            with open(path) as fh:
+                doc = yaml.safe_load(fh)
+        except OSError as exc:
+            raise ParameterError(f"{path}: cannot read the parameter file ({exc.strerror})") from None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" (line {mark.line + 1})" if mark is not None else ""
+            raise ParameterError(f"{path}: not valid YAML{where}") from None
+        if doc is None:
+            continue
+        if not isinstance(doc, dict):
+            raise ParameterError(f"{path}: expected node sections, got a {type(doc).__name__}")
+        for section, body in doc.items():
+            target = _section_node(str(section))
+            params = (body or {}).get("ros__parameters") if isinstance(body, dict) else None
+            if params is None:
+                raise ParameterError(f"{path}: section {section!r} has no ros__parameters")
+            if target.endswith("*"):
+                unknown = sorted(set(params) - anywhere)
+                if unknown:
+                    raise ParameterError(f"{path}: {section}.{unknown[0]}: no node of this process declares it")
+                continue
+            if target not in known:
+                raise ParameterError(f"{path}: section {section!r} names no node of this process "
+                                     f"(nodes: {sorted(known)})")
+            unknown = sorted(set(params) - known[target])
+            if unknown:
+                raise ParameterError(f"{path}: {target}.{unknown[0]}: unknown parameter")
+    for node, key in overrides:
+        if node is None:
+            if key not in anywhere:
+                raise ParameterError(f"-p {key}: no node of this process declares it")
+        elif _section_node(node) in known and key not in known[_section_node(node)]:
+            raise ParameterError(f"-p {node}:{key}: unknown parameter of {_section_node(node)}")

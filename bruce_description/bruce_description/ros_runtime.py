@@ -76,6 +76,48 @@ def steady_clock():
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+def apply_realtime(p: dict, log=None) -> dict:
+    """The process's CPU affinity and SCHED_FIFO priority from its node's parameters (``cpu_affinity``,
+    ``sched_fifo_priority``), applied to every thread the process has (rclpy's and the DDS threads are
+    made before the parameters are read). A setting that the system refuses is reported, not fatal.
+    Returns what was applied."""
+    import os
+
+    done = {}
+    tids = [int(t) for t in os.listdir("/proc/self/task")]
+    cpus = set(p.get("cpu_affinity") or [])
+    if cpus:
+        try:
+            for tid in tids:
+                os.sched_setaffinity(tid, cpus)
+            done["cpu_affinity"] = sorted(cpus)
+        except OSError as exc:
+            done["cpu_affinity_error"] = str(exc)
+    prio = int(p.get("sched_fifo_priority") or 0)
+    if prio > 0:
+        try:
+            for tid in tids:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))
+            done["sched_fifo_priority"] = prio
+        except OSError as exc:
+            done["sched_fifo_error"] = str(exc)
+    if log is not None and done:
+        (log.warning if any(k.endswith("error") for k in done) else log.info)(f"real-time settings: {done}")
+    return done
+
+
+def freeze_heap() -> None:
+    """Before a node starts its loop: collect once, then move every object made during start-up (rclpy,
+    Pinocchio, Numba, the message types: about 150 000 of them) into Python's permanent generation, so the
+    collector never scans them again. Measured in bruce-control walking at 500 Hz: a full collection of
+    that heap took 37-60 ms, twice in 13 s (30 control periods each); after the freeze the collector only
+    sees the objects the loop itself makes."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
+
 def spin_until_stopped(executor, stop: threading.Event) -> None:
     import rclpy
 
@@ -106,6 +148,7 @@ def run_nodes(nodes, stop: threading.Event, before_shutdown=None) -> int:
     executor = make_executor()
     for node in nodes:
         executor.add_node(node)
+    freeze_heap()
     try:
         spin_until_stopped(executor, stop)
     finally:
@@ -135,13 +178,31 @@ def reliable_qos(depth: int = 100):
     return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def node_main(factory, node_name: str, argv=None) -> int:
-    """The whole main() of a single-node process: init, build (a ParameterError is a
+def check_parameters(nodes: dict, argv=None) -> str | None:
+    """The parameter files and -p overrides of this process checked against its nodes' schemas
+    (name -> schema; bruce_description.params.check_parameter_sources): the one-line error, or None."""
+    from .params import ParameterError, check_parameter_sources
+
+    try:
+        check_parameter_sources(nodes, sys.argv if argv is None else argv)
+    except ParameterError as exc:
+        return str(exc)
+    return None
+
+
+def node_main(factory, node_name: str, argv=None, schema=None) -> int:
+    """The whole main() of a single-node process: the parameter sources checked against ``schema`` (an
+    unknown key or a bad file is a one-line start-up error, exit 2), init, build (a ParameterError is a
     start-up error naming the key, exit 2), spin until SIGINT/SIGTERM, shut down."""
     import rclpy
 
     from .params import ParameterError
 
+    if schema is not None:
+        error = check_parameters({node_name: schema}, argv)
+        if error:
+            print(f"{node_name}: parameter error: {error}", file=sys.stderr)
+            return 2
     stop = init(argv)
     try:
         wrapper = factory()
@@ -153,6 +214,7 @@ def node_main(factory, node_name: str, argv=None) -> int:
         print(f"{node_name}: start-up failed: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 3
+    apply_realtime(getattr(wrapper, "p", {}), wrapper.node.get_logger())
     try:
         return run_node(wrapper.node, stop, getattr(wrapper, "on_shutdown", None))
     finally:

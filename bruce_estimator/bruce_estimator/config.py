@@ -1,10 +1,11 @@
 """Parameters of the estimator node (declared by the node, loaded by in-process runners)."""
 
-from bruce_description.params import Param
+from bruce_description.params import REALTIME_PARAMS, Param
 
 NODE_NAME = "bruce_estimator"
 
 ESTIMATOR_PARAMS = (
+    *REALTIME_PARAMS,
     Param("model_file", "str", "", "MJCF the controller's model is built from ('' = the nominal "
           "bruce_description model; e.g. the identified model from `bruce sysid`)"),
     Param("orientation_gain", "float", 0.5, "accelerometer correction of the attitude [1/s] "

@@ -14,8 +14,8 @@ from collections import deque
 
 import numpy as np
 
+from bruce_description import cdr, ros_runtime
 from bruce_description import model as desc
-from bruce_description import ros_runtime
 from bruce_description.params import declare_and_load
 from bruce_description.state import RateGate, stamp_seconds, state_to_msg
 
@@ -30,6 +30,7 @@ class EstimatorNode:
     def __init__(self, composed: bool = False):
         """``composed``: in bruce-control, where ``on_estimate`` takes every estimate, /robot_state is published
         at composed_state_rate_hz only (a stand-alone estimator publishes every estimate)."""
+        from builtin_interfaces.msg import Time
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
@@ -53,9 +54,14 @@ class EstimatorNode:
         self.pub_state = n.create_publisher(RobotState, "robot_state", _qos())
         self.pub_odom = n.create_publisher(Odometry, "odom", _qos(10))
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))
-        n.create_subscription(Imu, "imu", self._on_imu, _qos())
-        n.create_subscription(FootContacts, "foot_contacts", self._on_contacts, _qos())
-        n.create_subscription(JointState, "joint_states", self._on_joints, _qos())
+        # raw subscriptions: the fields are read from the CDR bytes (bruce_description.cdr), not converted into
+        # Python messages (saves 10-40 us a message); an unexpected layout falls back to rclpy's conversion
+        n.create_subscription(Imu, "imu", self._on_imu_raw, _qos(), raw=True)
+        n.create_subscription(FootContacts, "foot_contacts", self._on_contacts_raw, _qos(), raw=True)
+        n.create_subscription(JointState, "joint_states", self._on_joints_raw, _qos(), raw=True)
+        self._types = {"imu": Imu, "contacts": FootContacts, "joints": JointState}
+        self._Time = Time
+        self._js_reader = cdr.NamedArrays(3, with_u8=False)
         steady = ros_runtime.steady_clock()
         n.create_timer(1.0 / STALE_CHECK_HZ, self._check_stale, clock=steady)
         n.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -66,9 +72,39 @@ class EstimatorNode:
         self.odom.header.frame_id = "odom"
         self.odom.child_frame_id = "base_link"
         self._index = None
+        self._names = None
         self.DiagnosticArray = DiagnosticArray
         self.on_estimate = None  # a container's in-process consumer: called with each estimate, first
         self.publish_gate = RateGate(self.p["composed_state_rate_hz"]) if composed else None
+
+    def _fallback(self, kind: str, data: bytes):
+        from rclpy.serialization import deserialize_message
+
+        return deserialize_message(data, self._types[kind])
+
+    def _on_imu_raw(self, data: bytes) -> None:
+        try:
+            _s, _n, self.gyro, self.accel = cdr.read_imu(data)
+            self.have_imu = True
+        except cdr.CdrError:
+            self._on_imu(self._fallback("imu", data))
+
+    def _on_contacts_raw(self, data: bytes) -> None:
+        try:
+            _s, _n, c = cdr.read_foot_contacts(data)
+        except cdr.CdrError:
+            self._on_contacts(self._fallback("contacts", data))
+            return
+        self.contacts[:] = c
+        self.have_contacts = True
+
+    def _on_joints_raw(self, data: bytes) -> None:
+        try:
+            sec, nsec, _mode, names, (pos, vel, _eff) = self._js_reader.read(data)
+        except cdr.CdrError:
+            self._on_joints(self._fallback("joints", data))
+            return
+        self._joints(self._Time(sec=sec, nanosec=nsec), names, pos, vel)
 
     def _on_imu(self, msg) -> None:
         g, a = msg.angular_velocity, msg.linear_acceleration
@@ -82,19 +118,25 @@ class EstimatorNode:
         self.have_contacts = True
 
     def _on_joints(self, msg) -> None:
+        self._joints(msg.header.stamp, msg.name, msg.position, msg.velocity)
+
+    def _joints(self, stamp, names, position, velocity) -> None:
         if not (self.have_imu and self.have_contacts):
             return
         t0 = time.perf_counter()
-        if self._index is None or len(msg.name) != desc.N_JOINTS:
+        if names is not self._names:
             try:
-                self._index = np.array([list(msg.name).index(j) for j in desc.JOINT_NAMES])
+                self._index = np.array([list(names).index(j) for j in desc.JOINT_NAMES])
             except ValueError:
                 self.log.warning("joint_states without the robot's joints: ignored", throttle_duration_sec=1.0)
-                self._index = None
                 return
-        q = np.array(msg.position, dtype=float)[self._index]
-        dq = np.array(msg.velocity, dtype=float)[self._index]
-        sample = EstimatorSample(stamp_seconds(msg.header.stamp), q, dq, self.gyro, self.accel, self.contacts)
+            self._names = names
+        q = np.asarray(position, dtype=float)[self._index]
+        dq = np.asarray(velocity, dtype=float)[self._index]
+        if q.shape != (desc.N_JOINTS,) or dq.shape != (desc.N_JOINTS,):
+            self.log.warning("joint_states with missing positions or velocities: ignored", throttle_duration_sec=1.0)
+            return
+        sample = EstimatorSample(stamp_seconds(stamp), q, dq, self.gyro, self.accel, self.contacts)
         rejected = self.core.rejected_samples
         est = self.core.update(sample)
         if self.core.rejected_samples != rejected:
@@ -103,9 +145,9 @@ class EstimatorNode:
         self.last_input_time = sample.time
         self.tick_us.append((time.perf_counter() - t0) * 1e6)
         if self.on_estimate is not None:  # the controller in this process acts before anything is published
-            self.on_estimate(est, msg.header.stamp)
+            self.on_estimate(est, stamp)
         if self.publish_gate is None or self.publish_gate.due(sample.time):
-            self._publish(est, msg.header.stamp)
+            self._publish(est, stamp)
 
     def _publish(self, est, stamp) -> None:
         m = self.msg
@@ -153,7 +195,7 @@ class EstimatorNode:
 
 
 def main(argv=None) -> int:
-    return ros_runtime.node_main(EstimatorNode, NODE_NAME, argv)
+    return ros_runtime.node_main(EstimatorNode, NODE_NAME, argv, ESTIMATOR_PARAMS)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,11 @@
 """Parameters of the planner node (paper Table I and section IV)."""
 
-from bruce_description.params import Param
+from bruce_description.params import REACH_PARAMS, REALTIME_PARAMS, Param
 
 NODE_NAME = "bruce_planner"
 
 PLANNER_PARAMS = (
+    *REALTIME_PARAMS,
     Param("n_steps", "int", 3, "preview steps N_s (the paper: 3 works best)", min=1, max=6),
     Param("w_b", "float_array", [100.0, 100.0], "DCM-offset weight W_b (x, y), Table I", min=0.0, length=2),
     Param("w_l", "float_array", [1.0, 1.0], "step weight W_l (x, y), Table I", min=0.0, length=2),
@@ -16,10 +17,7 @@ PLANNER_PARAMS = (
           min=0.0, max=1.0),
     Param("step_width", "float", 0.14, "nominal step width w (lateral distance of the feet) [m]", min=0.0,
           max=1.0),
-    Param("step_length_max", "float", 0.20, "reachability: |l_x| in the step frame [m]", min=0.0, max=1.0),
-    Param("step_width_min", "float", 0.05, "reachability: inner lateral bound (legs never cross) [m]",
-          min=0.0, max=1.0),
-    Param("step_width_max", "float", 0.25, "reachability: outer lateral bound [m]", min=0.0, max=1.0),
+    *REACH_PARAMS,
     Param("t_min_contact", "float", 0.12, "a touchdown is accepted only after this much of the step (after "
           "the swing apex, so that blind walking lands on a higher step instead of pushing into it) [s]",
           min=0.0, max=1.0),

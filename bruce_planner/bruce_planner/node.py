@@ -19,6 +19,7 @@ from .convert import plan_to_msg
 from .tick import PlannerTick
 
 STATUS_RATE_HZ = 10.0
+DIAGNOSTICS_RATE_HZ = 1.0
 
 
 class PlannerNode:
@@ -50,6 +51,12 @@ class PlannerNode:
         n.create_subscription(Twist, "cmd_vel", self._on_cmd, _qos(10))
         n.create_service(SetMode, "planner/set_mode", self._on_set_mode)
         n.create_timer(1.0 / STATUS_RATE_HZ, self._publish_status, clock=ros_runtime.steady_clock())
+        n.create_timer(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics, clock=ros_runtime.steady_clock())
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))
+        self.DiagnosticArray = DiagnosticArray
+        self.plans = 0
         self.FootstepPlan, self.ControllerStatus = FootstepPlan, ControllerStatus
         self.Point, self.Vector3 = Point, Vector3
         self.msg = FootstepPlan()
@@ -93,11 +100,36 @@ class PlannerNode:
         self.pub_plan.publish(m)
 
     def _on_cmd(self, msg) -> None:
-        ok = self.core.cmd.set((msg.linear.x, msg.linear.y, msg.angular.z), self.now())
+        f = self.core.cmd
+        clamped = f.clamped
+        ok = f.set((msg.linear.x, msg.linear.y, msg.angular.z), self.now())
         if not ok:
             self.log.warning("rejected /cmd_vel with NaN/inf", throttle_duration_sec=1.0)
-        elif self.core.cmd.clamped:
-            self.log.warning("/cmd_vel clamped to the speed limits", throttle_duration_sec=2.0)
+        elif f.clamped != clamped:
+            self.log.warning(f"/cmd_vel ({msg.linear.x:.3g}, {msg.linear.y:.3g}, {msg.angular.z:.3g}) clamped to "
+                             f"the speed limits ({', '.join(f'{v:.3g}' for v in f.target)})",
+                             throttle_duration_sec=2.0)
+
+    def _publish_diagnostics(self) -> None:
+        """/diagnostics on the wall clock: the gait's state, the command filter's rejections and clamps."""
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+        core, f = self.core, self.core.cmd
+        d = DiagnosticStatus(name=f"{NODE_NAME}: planner", hardware_id="planner")
+        stale = self.reason.startswith("robot_state stale") or self.reason.startswith("robot_state invalid")
+        d.level = (DiagnosticStatus.ERROR if core.fault or stale else
+                   DiagnosticStatus.WARN if f.rejected or f.clamped else DiagnosticStatus.OK)
+        d.message = self.reason
+        vals = {"walking": str(core.walking), "steps": str(getattr(core, "step_count", 0)),
+                "cmd_vel_rejected": str(f.rejected), "cmd_vel_clamped": str(f.clamped),
+                "cmd_target": ", ".join(f"{v:.3f}" for v in f.target),
+                "cmd_active": ", ".join(f"{v:.3f}" for v in f.active),
+                "qp_failures": str(core.qp_failures), "qp_solve_us": f"{core.last_qp_us:.1f}",
+                "fault": core.fault or "none"}
+        d.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
+        arr = self.DiagnosticArray(status=[d])
+        arr.header.stamp = ros_runtime.wall_stamp()
+        self.pub_diag.publish(arr)
 
     def _on_controller(self, msg) -> None:
         self.walk_requested = msg.mode == msg.MODE_WALKING
@@ -127,7 +159,7 @@ class PlannerNode:
 
 
 def main(argv=None) -> int:
-    return ros_runtime.node_main(PlannerNode, NODE_NAME, argv)
+    return ros_runtime.node_main(PlannerNode, NODE_NAME, argv, PLANNER_PARAMS)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
 """Parameters of the sim node (declared by the node, loaded by the in-process runner)."""
 
-from bruce_description.params import CONTROL_RATE, Param
+from bruce_description.params import CONTROL_RATE, REALTIME_PARAMS, Param
 
 NODE_NAME = "bruce_sim"
 TERRAINS = ("flat", "slats", "slope", "soft", "sliding")
 
 SIM_PARAMS = (
+    *REALTIME_PARAMS,
     # time
     Param("physics_dt", "float", 0.0005, "physics step [s]", min=1e-5, max=0.005),
     CONTROL_RATE,  # sensors published and one control period simulated per tick
@@ -14,8 +15,9 @@ SIM_PARAMS = (
           min=1.0, max=4000.0),
     Param("time_mode", "str", "realtime", "realtime: paced to the wall clock; lockstep: waits for the "
           "command of each tick", choices=("realtime", "lockstep")),
-    Param("lockstep_timeout_s", "float", 0.1, "wall time to wait for a tick's command before "
-          "advancing anyway (counted)", min=0.0001, max=10.0),
+    Param("lockstep_timeout_s", "float", 1.0, "wall time to wait for a tick's command before advancing anyway "
+          "(counted): a stalled controller costs one period of the robot's time per timeout, so a pause of the "
+          "machine shorter than this changes nothing", min=0.0001, max=60.0),
     Param("wait_for_first_command", "bool", True, "hold time at 0 (robot in its start pose, sensors "
           "published) until the first valid command arrives, like a robot on its stand"),
     Param("start_paused", "bool", False, "start paused (sensors published at t = 0) until a /sim/step request "

@@ -28,18 +28,19 @@ from collections import deque
 
 import numpy as np
 
+from bruce_description import cdr, ros_runtime
 from bruce_description import model as desc
-from bruce_description import ros_runtime
 from bruce_description.joint_command import CommandRejected, parse_command
 from bruce_description.params import ParameterError, declare_and_load
 from bruce_description.ros_runtime import reliable_qos
-from bruce_description.rosenv import from_ros_time, to_ros_time
+from bruce_description.rosenv import to_ros_time
 
 from .config import NODE_NAME, SIM_PARAMS
 from .physics import SimPhysics
 
 STAMP_TOLERANCE_S = 1e-6  # stamps within this of a tick time are that tick (nanosecond rounding)
 PUBLISH_TIMES_KEPT = 64  # ticks whose wall publish time is kept for the latency measurement
+CATCH_UP_LIMIT_S = 0.1  # realtime: behind the wall clock by more than this, the sim stops trying to catch up
 
 
 class SimNode:
@@ -85,15 +86,18 @@ class SimNode:
         self.pub_gt = n.create_publisher(Odometry, "sim/ground_truth", reliable_qos())
         self.pub_com = n.create_publisher(PointStamped, "sim/com", reliable_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
-        n.create_subscription(JointCommand, "joint_commands", self._on_command, reliable_qos())
+        # raw: the command's fields are read from its CDR bytes (bruce_description.cdr); a rejected command costs
+        # no conversion into a Python message (a flood of bad ones must not starve the good ones)
+        n.create_subscription(JointCommand, "joint_commands", self._on_command_raw, reliable_qos(), raw=True)
+        self._cmd_reader = cdr.NamedArrays(5, with_u8=True)
+        self._JointCommand = JointCommand
         n.create_service(ApplyPush, "sim/apply_push", self._on_push)
         n.create_service(Trigger, "sim/reset", self._on_reset)
         n.create_service(StepSim, "sim/step", self._on_step)
         steady = ros_runtime.steady_clock()
-        wall_period = self.period / p["real_time_factor"]
-        # realtime: the tick timer; lockstep: it republishes while waiting or paused, and its timeout
-        # timer advances a tick whose command does not come
-        self.tick_timer = n.create_timer(wall_period, self._on_timer, clock=steady)
+        self.wall_period = self.period / p["real_time_factor"]
+        # lockstep: a timeout timer advances a tick whose command does not come; the ticks themselves are
+        # run by run() (realtime: at absolute deadlines; lockstep: by the command callback)
         self.timeout_timer = (n.create_timer(p["lockstep_timeout_s"], self._on_lockstep_timeout, clock=steady)
                               if self.lockstep else None)
         n.create_timer(1.0 / p["diagnostics_rate_hz"], self.publish_diagnostics, clock=steady)
@@ -122,8 +126,23 @@ class SimNode:
         self.publish_tick()
 
     # commands -------------------------------------------------------------
+    def _on_command_raw(self, data: bytes) -> None:
+        try:
+            sec, nsec, mode, names, arrays = self._cmd_reader.read(data)
+        except cdr.CdrError:
+            from rclpy.serialization import deserialize_message
+
+            m = deserialize_message(data, self._JointCommand)
+            sec, nsec, mode, names = m.header.stamp.sec, m.header.stamp.nanosec, m.mode, m.name
+            arrays = [m.position, m.velocity, m.effort, m.kp, m.kd]
+        self._command(sec, nsec, mode, names, arrays)
+
     def _on_command(self, msg) -> None:
-        stamp = from_ros_time(msg.header.stamp)
+        self._command(msg.header.stamp.sec, msg.header.stamp.nanosec, msg.mode, msg.name,
+                      [msg.position, msg.velocity, msg.effort, msg.kp, msg.kd])
+
+    def _command(self, sec: int, nsec: int, mode: int, names, arrays) -> None:
+        stamp = sec + nsec * 1e-9
         if stamp > self.sim.time + STAMP_TOLERANCE_S:  # from the future: would release lockstep for good
             self.stats["future_commands"] += 1
             self.stats["rejected_commands"] += 1
@@ -131,15 +150,14 @@ class SimNode:
                              f"{self.sim.time:.4f} s", throttle_duration_sec=1.0)
             return
         try:
-            cmd = parse_command(msg.mode, msg.name, msg.position, msg.velocity, msg.effort,
-                                msg.kp, msg.kd, stamp, self.p["kp_max"], self.p["kd_max"])
+            cmd = parse_command(mode, names, *arrays, stamp, self.p["kp_max"], self.p["kd_max"])
         except CommandRejected as exc:
             self.stats["rejected_commands"] += 1
             self.log.warning(f"rejected /joint_commands: {exc}", throttle_duration_sec=1.0)
             return
         self.sim.set_command(cmd)
         self.stats["accepted_commands"] += 1
-        sent = self.published_at.get(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        sent = self.published_at.get(sec * 1_000_000_000 + nsec)
         if sent is not None:
             self.latency.append(time.perf_counter() - sent)
         if stamp > self.latest_cmd_stamp:
@@ -297,6 +315,31 @@ class SimNode:
         arr.header.stamp = ros_runtime.wall_stamp()  # diagnostics report the machine: the wall clock
         self.pub_diag.publish(arr)
 
+    def run(self, stop) -> int:
+        """The node's loop: its executor's callbacks (commands, services, the lockstep timeout) between the
+        ticks, and the ticks at absolute deadlines of the wall clock (no drift; a late tick runs at once,
+        behind by more than CATCH_UP_LIMIT_S the deadlines restart from now). A ROS timer at 2 ms was
+        measured here to skip 2 % of its periods and to fire 4.3 ms apart at p99; these deadlines do not skip."""
+        import rclpy
+
+        executor = ros_runtime.make_executor()
+        executor.add_node(self.node)
+        ros_runtime.freeze_heap()
+        next_t = time.perf_counter()
+        try:
+            while not stop.is_set() and rclpy.ok():
+                now = time.perf_counter()
+                if now >= next_t:
+                    self._on_timer()
+                    next_t += self.wall_period
+                    if next_t < now - CATCH_UP_LIMIT_S:
+                        next_t = now
+                    continue
+                executor.spin_once(timeout_sec=min(next_t - now, ros_runtime.SPIN_PERIOD_S))
+        finally:
+            ros_runtime.shutdown(executor, self.node)
+        return 0
+
     # viewer -----------------------------------------------------------------
     def _open_viewer(self):
         import os
@@ -325,6 +368,10 @@ def main(argv=None) -> int:
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv if argv is None else argv
+    error = ros_runtime.check_parameters({NODE_NAME: SIM_PARAMS}, argv)
+    if error:
+        print(f"bruce_sim: parameter error: {error}", file=sys.stderr)
+        return 2
     stop = ros_runtime.init(argv)
     remove_ros_args(argv)
     try:
@@ -334,7 +381,8 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
         return 2
     sim_node.stop_event = stop
-    return ros_runtime.run_node(sim_node.node, stop)
+    ros_runtime.apply_realtime(sim_node.p, sim_node.log)
+    return sim_node.run(stop)
 
 
 if __name__ == "__main__":

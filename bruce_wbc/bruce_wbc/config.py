@@ -1,6 +1,6 @@
 """Parameters of the WBC node (paper Table II, section V)."""
 
-from bruce_description.params import CONTROL_RATE, Param
+from bruce_description.params import CONTROL_RATE, REACH_PARAMS, REALTIME_PARAMS, Param
 
 NODE_NAME = "bruce_wbc"
 
@@ -10,6 +10,7 @@ def _v3(name, default, desc, lo=0.0, hi=1e6):
 
 
 WBC_PARAMS = (
+    *REALTIME_PARAMS,
     _v3("lin_w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II"),
     _v3("lin_kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
     _v3("lin_kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),
@@ -69,11 +70,12 @@ WBC_PARAMS = (
     Param("rearm_tilt", "float", 0.35, "a STANDING request re-arms only below this tilt [rad]", min=0.0, max=3.0),
     Param("no_contact_timeout", "float", 0.5, "no foot contact for this long -> FALLEN [s]", min=0.01, max=10.0),
     Param("qp_fail_ticks", "int", 5, "QP failures in a row (previous torques held) before FAULT", min=0, max=1000),
-    Param("settle_speed", "float", 0.05, "walking -> standing once the CoM is slower than this [m/s]", min=0.0,
-          max=1.0),
     Param("idle_kp", "float", 60.0, "IDLE: joint stiffness holding the stand posture (the BEAR start-up position "
           "gain) [N m/rad]", min=0.0, max=500.0),
     Param("idle_kd", "float", 1.0, "IDLE: joint damping holding the stand posture [N m s/rad]", min=0.0, max=20.0),
+    *REACH_PARAMS,  # the stopping step stays within the legs' reach
+    Param("stop_adapt_cutoff_s", "float", 0.05, "stopping without a plan: the capture step's foothold is no longer "
+          "moved in the last this of the step [s]", min=0.0, max=1.0),
     Param("stop_timeout_s", "float", 0.15, "footstep plan stale while walking: the last step must end this long "
           "after its planned end, else FAULT [s]", min=0.0, max=5.0),
     Param("damping_kd", "float", 1.0, "joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]", min=0.0,

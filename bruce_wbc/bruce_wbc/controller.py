@@ -11,12 +11,14 @@ follows the latest footstep plan (``set_plan``): stance and swing from the plan,
 the swing ankle on a regenerated trajectory to the planned foothold, the swing
 leg's joints PD-held around their IK solution. DAMPING, FALLEN and FAULT command
 damping. If the plan goes stale while walking, the controller finishes the
-current step at the last planned foothold and stands on both feet (the stopping
-fallback); only if that step does not end in time does it FAULT.
+current step on its own capture step (the foot lands where the DCM will be) and
+stands on both feet (the stopping fallback); only if that step does not end in
+time does it FAULT.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -69,6 +71,7 @@ class Controller:
         self.swing_cmd = None  # (side, q_leg, dq_leg) of the swing leg's IK compensation
         self.swing_err: float | None = None
         self.stopping = False  # the plan went stale while walking: finishing the step on the last plan
+        self._stop_target_set = False
         self.qp_failures = 0
         self.qp_status = 0
         self.qp_us = 0.0
@@ -137,7 +140,10 @@ class Controller:
         balancing = s.valid and mode_before in (modes.STANDING, modes.WALKING)
         plan_age = t - max(self.plan_time, self.walk_start)  # grace for the first plan after WALKING
         if mode_before == modes.WALKING and plan_age > p["plan_timeout_s"] and not self.stopping:
-            self.stopping = True  # finish this step on the last plan, then stand
+            self.stopping = True  # finish this step on a capture step, then stand
+            self._stop_target_set = False
+            if self.plan is not None:
+                self.plan = dataclasses.replace(self.plan)  # our copy: the capture step changes its foothold
             m.request(modes.STANDING)
             m.reason = "footstep plan stale: finishing the step, then standing"
         if balancing:
@@ -148,6 +154,8 @@ class Controller:
                 self.stand_ref = self._standing_reference(heading)
             ref = self.stand_ref
             if mode_before == modes.WALKING and self.plan is not None and self.plan_time >= self.walk_start:
+                if self.stopping:
+                    self._capture_step(s, t)
                 ref = self._walking_reference(t, heading)
             out = core.solve(ref)
             self.qp_us, self.qp_status = out.solve_time_us, out.status
@@ -202,6 +210,32 @@ class Controller:
             d = p_ref - core.pos_ankle[side]
             self.swing_err = math.sqrt(float(d.dot(d)))
         return ref
+
+    def _capture_step(self, s, t: float) -> None:
+        """The stopping fallback's foothold: where the DCM will be at the step's planned end (LIPM about the stance
+        foot, eq. 4: xi(T) = p0 + (xi - p0) e^(omega (T - t))), inside the legs' reach on the swing side, with a
+        zero velocity command: the robot lands on its capture point and stands. No longer moved in the last
+        stop_adapt_cutoff_s of the step."""
+        plan, p = self.plan, self.p
+        t_end = plan.phase_start + plan.duration
+        if t_end - t < p["stop_adapt_cutoff_s"] and self._stop_target_set:
+            return
+        p0 = plan.stance_foot
+        grow = math.exp(float(plan.omega) * max(t_end - t, 0.0))
+        cx = float(p0[0]) + (float(s.dcm[0]) - float(p0[0])) * grow
+        cy = float(p0[1]) + (float(s.dcm[1]) - float(p0[1])) * grow
+        h = s.heading  # the step's frame
+        c, sn = math.cos(h), math.sin(h)
+        dx, dy = c * (cx - p0[0]) + sn * (cy - p0[1]), -sn * (cx - p0[0]) + c * (cy - p0[1])
+        lim = p["step_length_max"]
+        dx = min(lim, max(-lim, dx))
+        side = 1.0 if SIDE[plan.stance] == "r" else -1.0  # the swing foot's side (left of a right stance: +y)
+        dy = side * min(p["step_width_max"], max(p["step_width_min"], side * dy))
+        fh = np.array(plan.footholds, dtype=float)
+        fh[0, 0], fh[0, 1] = p0[0] + c * dx - sn * dy, p0[1] + sn * dx + c * dy
+        plan.footholds = fh
+        plan.command = np.zeros(3)
+        self._stop_target_set = True
 
     def _fallback_touchdown(self, s, t: float) -> bool:
         """Without a planner: the step on the last plan ends when the swing foot touches after its apex."""

@@ -1,7 +1,7 @@
 """The controller's mode state machine (ControllerStatus.MODE_*). No rclpy.
 
 IDLE -> STANDING (on request, with a valid estimate) -> WALKING (on request)
--> STANDING (on request, at the next touchdown or once the CoM has settled); DAMPING on request;
+-> STANDING (on request, at the next touchdown); DAMPING on request;
 FALLEN when the torso tilts past ``fall_tilt`` or no foot has contact for
 ``no_contact_timeout``; FAULT when the estimate is invalid or stale, the plan
 is stale while walking (the controller first tries to finish the step and stand:
@@ -83,7 +83,7 @@ class ModeMachine:
                 self.stop_requested = True
         elif req == WALKING and self.mode == STANDING:
             return self._go(WALKING, "walking")
-        if self.mode == WALKING and self.stop_requested and (x.touchdown or x.com_speed < p["settle_speed"]):
+        if self.mode == WALKING and self.stop_requested and x.touchdown:  # both feet down: stand
             self.stop_requested = False
             return self._go(STANDING, "standing (walking stopped)")
         return self.mode

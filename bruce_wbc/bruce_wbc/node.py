@@ -165,7 +165,7 @@ class WbcNode:
 
 
 def main(argv=None) -> int:
-    return ros_runtime.node_main(WbcNode, NODE_NAME, argv)
+    return ros_runtime.node_main(WbcNode, NODE_NAME, argv, WBC_PARAMS)
 
 
 if __name__ == "__main__":

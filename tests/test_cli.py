@@ -1,0 +1,36 @@
+"""The bruce command line: what users type parses (issue 15.11)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from bruce_bringup.cli import build_parser, join_numeric_options
+from bruce_bringup.scenario import parse_cmd, parse_push
+
+
+@pytest.mark.parametrize("argv", [
+    ["scenario", "--cmd", "-0.2,0.1,0", "--push", "-12,0,8,0.1", "--out", "x"],
+    ["scenario", "--cmd", "-0.2", "0.1", "0", "--push", "-12", "0", "8", "0.1", "--out", "x"],
+    ["scenario", "--cmd=-0.2,0.1,0", "--push=-12,0,8,0.1", "--out", "x"],  # the old form still works
+])
+def test_negative_numbers_parse_as_users_type_them(argv):
+    args = build_parser().parse_args(join_numeric_options(argv))
+    assert parse_cmd(args.cmd) == [(0.0, -0.2, 0.1, 0.0)]
+    p = parse_push(args.push[0])
+    assert (p.fx, p.fy, p.t0, p.duration) == (-12.0, 0.0, 8.0, 0.1)
+
+
+def test_other_options_are_left_alone():
+    argv = ["scenario", "--cmd", "cmds.txt", "--seed", "-1", "--out", "x"]
+    assert join_numeric_options(argv) == argv
+
+
+def test_a_scenario_with_a_negative_command_runs(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "scenario", "--inproc", "--duration", "0.6",
+                          "--walk-at", "0.1", "--cmd", "-0.1", "0", "0", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["scenario"]["commands"] == [[0.0, -0.1, 0.0, 0.0]]

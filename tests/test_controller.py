@@ -1,0 +1,73 @@
+"""The one control tick (bruce_wbc.controller.Controller) as the graph and the in-process runner run it:
+the fallback when the footstep plan stops while walking, and one command per state."""
+
+import math
+
+import numpy as np
+
+from bruce_bringup.inproc import InprocRunner
+from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE
+from bruce_wbc import modes
+
+
+def _walking_runner(seconds: float = 2.0) -> InprocRunner:
+    r = InprocRunner()
+    r.run_until(1.0)
+    r.set_command(0.3, 0.0, 0.0)
+    r.start_walking()
+    r.run_until(1.0 + seconds)
+    assert r.controller.mode == modes.WALKING and not r.log.fell
+    return r
+
+
+def test_a_dead_planner_while_walking_ends_the_step_and_stands_on_both_feet():
+    """Issue 15.10: with the plan stale the controller finishes the current step at the last planned
+    foothold and stands, instead of damping a walking robot (which falls within 0.6 s)."""
+    r = _walking_runner()
+    t_dead = r.sim.time
+    r.planner_tick.due = lambda t: False  # the planner dies: no plan from now on
+    r.run_until(t_dead + 3.0)
+    c = r.controller
+    assert not r.log.fell, max(r.log.tilt)
+    assert c.mode == modes.STANDING, c.reason
+    assert "stale" in c.reason
+    stood = next(t for t, m in r.log.modes if t > t_dead and m == modes.STANDING)
+    p = r.wp
+    assert stood - t_dead < p["plan_timeout_s"] + r.planner.p["t_max"] + p["stop_timeout_s"]  # within one step
+    # standing on both feet: both in contact, the torso upright, the CoM settled
+    tail = np.asarray(r.log.tilt[-250:])
+    assert tail.max() < 10.0
+    assert r.est.state.contact["l"] and r.est.state.contact["r"]
+    assert math.hypot(*r.est.state.com_vel[0:2]) < 0.05
+
+
+def test_a_step_that_cannot_end_without_the_planner_faults_and_damps():
+    """If the swing foot never touches down after the plan stopped, the controller does not wait forever."""
+    r = _walking_runner()
+    t_dead = r.sim.time
+    r.planner_tick.due = lambda t: False
+    c = r.controller
+    c._fallback_touchdown = lambda s, t: False  # the swing foot never reports contact
+    while r.sim.time < t_dead + 1.0 and c.mode == modes.WALKING:
+        r.tick()
+    assert c.mode == modes.FAULT, c.reason
+    assert "did not end" in c.reason
+    assert r.sim.command.mode == MODE_DAMPING
+
+
+def test_one_command_per_state_stamped_with_its_time():
+    r = InprocRunner()
+    c = r.controller
+    seen = []
+    orig = c.tick
+
+    def tick(s):
+        out = orig(s)
+        seen.append((s.time, out.command.stamp, out.command.mode))
+        return out
+
+    c.tick = tick
+    r.run_until(0.5)
+    assert len(seen) == r.ticks
+    assert all(t == stamp for t, stamp, _m in seen)
+    assert seen[-1][2] == MODE_DIRECT_FORCE
