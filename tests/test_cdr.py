@@ -1,0 +1,79 @@
+"""The raw CDR readers of the hot topics against rclpy's own serialization."""
+
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+
+from bruce_description import cdr
+from bruce_description import model as desc
+
+
+def _stamp(m, sec, nsec, frame):
+    m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = sec, nsec, frame
+
+
+@pytest.mark.parametrize("frame", ["", "a", "base_link_with_a_long_name"])  # every alignment of what follows
+def test_joint_state_and_joint_command_read_as_rclpy_wrote_them(frame):
+    from sensor_msgs.msg import JointState
+
+    from bruce_msgs.msg import JointCommand
+
+    rng = np.random.default_rng(len(frame))
+    p, v, e = (rng.normal(size=10) for _ in range(3))
+    js = JointState(name=list(desc.JOINT_NAMES), position=p.tolist(), velocity=v.tolist(), effort=e.tolist())
+    _stamp(js, 12, 345678, frame)
+    sec, nsec, mode, names, (rp, rv, re) = cdr.NamedArrays(3, with_u8=False).read(serialize_message(js))
+    assert (sec, nsec, mode, names) == (12, 345678, None, list(desc.JOINT_NAMES))
+    np.testing.assert_array_equal(np.c_[rp, rv, re], np.c_[p, v, e])
+    arrays = [rng.normal(size=10) for _ in range(5)]
+    arrays[2][3] = math.nan
+    jc = JointCommand(mode=1, name=list(reversed(desc.JOINT_NAMES)), position=arrays[0].tolist(),
+                      velocity=arrays[1].tolist(), effort=arrays[2].tolist(), kp=arrays[3].tolist(),
+                      kd=arrays[4].tolist())
+    _stamp(jc, -3, 7, frame)
+    reader = cdr.NamedArrays(5, with_u8=True)
+    for _ in range(2):  # the second read takes the cached names
+        sec, nsec, mode, names, got = reader.read(serialize_message(jc))
+        assert (sec, nsec, mode, names) == (-3, 7, 1, list(reversed(desc.JOINT_NAMES)))
+        for a, b in zip(got, arrays):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_names_that_change_are_read_again():
+    from sensor_msgs.msg import JointState
+
+    reader = cdr.NamedArrays(3, with_u8=False)
+    a = JointState(name=["x", "y"], position=[1.0, 2.0], velocity=[0.0, 0.0], effort=[])
+    b = JointState(name=["y", "x"], position=[1.0, 2.0], velocity=[0.0, 0.0], effort=[])
+    assert reader.read(serialize_message(a))[3] == ["x", "y"]
+    assert reader.read(serialize_message(b))[3] == ["y", "x"]
+
+
+def test_imu_and_foot_contacts():
+    from sensor_msgs.msg import Imu
+
+    from bruce_msgs.msg import FootContacts
+
+    imu = Imu()
+    _stamp(imu, 5, 6, "imu_link")
+    imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = 0.1, -0.2, 0.3
+    imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = 1.0, 2.0, 9.81
+    imu.orientation_covariance[0] = -1.0
+    sec, nsec, gyro, accel = cdr.read_imu(serialize_message(imu))
+    assert (sec, nsec) == (5, 6)
+    np.testing.assert_array_equal(gyro, [0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(accel, [1.0, 2.0, 9.81])
+    fc = FootContacts(left_toe=True, left_heel=False, right_toe=False, right_heel=True)
+    _stamp(fc, 1, 2, "")
+    assert cdr.read_foot_contacts(serialize_message(fc)) == (1, 2, (True, False, False, True))
+
+
+@pytest.mark.parametrize("mangle", [lambda b: b[:10], lambda b: b"\x01\x00" + b[2:], lambda b: b[:-9]])
+def test_a_truncated_or_foreign_buffer_raises_for_the_fallback(mangle):
+    from sensor_msgs.msg import JointState
+
+    js = JointState(name=list(desc.JOINT_NAMES), position=[0.0] * 10, velocity=[0.0] * 10, effort=[0.0] * 10)
+    with pytest.raises(cdr.CdrError):
+        cdr.NamedArrays(3, with_u8=False).read(mangle(serialize_message(js)))
