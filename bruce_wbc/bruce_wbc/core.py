@@ -241,6 +241,23 @@ class WholeBodyController:
         self.v = np.zeros(self.nv)
         self.Jc = np.zeros((self.nf, self.nv))
         self.drift_c = np.zeros(self.nf)
+        self.J_base = np.zeros((6, self.nv))
+        self.drift_base = np.zeros(6)
+        self.vel_base = np.zeros(6)
+        self.J_ankle, self.drift_ankle, self.vel_ankle, self.pos_ankle, self.rot_ankle = {}, {}, {}, {}, {}
+        # each foot's contact points (CONTACTS order) as offsets in its ankle frame, and their rows in Jc
+        self._foot_rows, self._foot_offsets = {}, {}
+        for side in desc.SIDES:
+            ids = [(j, self.contact_ids[j]) for j, (s_, _tag) in enumerate(CONTACTS) if s_ == side]
+            anchor = self.model.frames[self.ankle_ids[side]]
+            offsets = []
+            for _j, fid in ids:
+                fr = self.model.frames[fid]
+                if fr.parentJoint != anchor.parentJoint:
+                    raise RuntimeError(f"contact frame {fr.name} is not on the {side} ankle's body")
+                offsets.append((anchor.placement.inverse() * fr.placement).translation)
+            self._foot_rows[side] = 3 * ids[0][0]
+            self._foot_offsets[side] = np.array(offsets)
         self.swing_side: str | None = None
         self.robot_foot_offset  # noqa: B018 - the stand-pose frames, once
         self._check_full_inertia()
@@ -278,22 +295,24 @@ class WholeBodyController:
         self.Ag = d.Ag
         self.dAg_v = d.dAg.dot(self.v)
         self.hg = self.Ag.dot(self.v)
-        for j, fid in enumerate(self.contact_ids):
-            self.Jc[3 * j:3 * j + 3] = pin.getFrameJacobian(m, d, fid, LWA)[0:3]
-            self.drift_c[3 * j:3 * j + 3] = pin.getFrameClassicalAcceleration(m, d, fid, LWA).linear
-        bid = self.base_id
-        self.J_base = pin.getFrameJacobian(m, d, bid, LWA)
-        self.drift_base = pin.getFrameClassicalAcceleration(m, d, bid, LWA).vector
-        self.vel_base = pin.getFrameVelocity(m, d, bid, LWA).vector
-        self.base_rot_fk = d.oMf[bid].rotation
-        self.J_ankle, self.drift_ankle, self.vel_ankle, self.pos_ankle, self.rot_ankle = {}, {}, {}, {}, {}
+        # the torso is the free flyer's own frame: in LOCAL_WORLD_ALIGNED its Jacobian is [R 0; 0 R] on the
+        # base columns, its drift zero, its velocity the world-frame base twist (no Pinocchio call needed)
+        Jb = self.J_base
+        Jb[0:3, 0:3] = base_rot
+        Jb[3:6, 3:6] = base_rot
+        self.vel_base[0:3] = base_linvel_world
+        self.vel_base[3:6] = base_angvel_world
+        self.base_rot_fk = base_rot
         for side, fid in self.ankle_ids.items():
-            self.J_ankle[side] = pin.getFrameJacobian(m, d, fid, LWA)
-            self.drift_ankle[side] = pin.getFrameClassicalAcceleration(m, d, fid, LWA).vector
-            self.vel_ankle[side] = pin.getFrameVelocity(m, d, fid, LWA).vector
+            J6 = pin.getFrameJacobian(m, d, fid, LWA)
+            drift6 = pin.getFrameClassicalAcceleration(m, d, fid, LWA).vector
+            vel6 = pin.getFrameVelocity(m, d, fid, LWA).vector
             placement = d.oMf[fid]
-            self.pos_ankle[side] = placement.translation
-            self.rot_ankle[side] = placement.rotation
+            R = placement.rotation
+            self.J_ankle[side], self.drift_ankle[side], self.vel_ankle[side] = J6, drift6, vel6
+            self.pos_ankle[side], self.rot_ankle[side] = placement.translation, R
+            # the foot's toe and heel from its ankle frame (one Jacobian per foot, not one per point)
+            K.foot_points(self.Jc, self.drift_c, self._foot_rows[side], J6, drift6, vel6, R, self._foot_offsets[side])
 
     def frame_jacobian(self, fid: int) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, fid, LWA)

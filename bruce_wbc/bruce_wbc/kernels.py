@@ -92,6 +92,32 @@ def swing_orientation_task(J, drift, a_des, w, J6, drift6, vel6, R, foot_offset,
 
 
 @njit(cache=True)
+def foot_points(Jc, drift_c, row0, J6, drift6, vel6, R, offsets):
+    """The contact points of one foot from its ankle frame (LOCAL_WORLD_ALIGNED): a point at r = R o on the same
+    body has J_p = J_lin - [r]x J_ang and the classical drift a_p = a + alpha x r + w x (w x r) (rigid body),
+    so one Jacobian and one drift per foot give all its points. Rows row0.. of Jc and drift_c, 3 per point."""
+    wx, wy, wz = vel6[3], vel6[4], vel6[5]
+    ax, ay, az = drift6[3], drift6[4], drift6[5]
+    nv = J6.shape[1]
+    for k in range(offsets.shape[0]):
+        o = offsets[k]
+        rx = R[0, 0] * o[0] + R[0, 1] * o[1] + R[0, 2] * o[2]
+        ry = R[1, 0] * o[0] + R[1, 1] * o[1] + R[1, 2] * o[2]
+        rz = R[2, 0] * o[0] + R[2, 1] * o[1] + R[2, 2] * o[2]
+        r0 = row0 + 3 * k
+        for c in range(nv):
+            j0, j1, j2 = J6[3, c], J6[4, c], J6[5, c]
+            Jc[r0, c] = J6[0, c] + rz * j1 - ry * j2
+            Jc[r0 + 1, c] = J6[1, c] - rz * j0 + rx * j2
+            Jc[r0 + 2, c] = J6[2, c] + ry * j0 - rx * j1
+        # w x r, then w x (w x r)
+        ux, uy, uz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx
+        drift_c[r0] = drift6[0] + (ay * rz - az * ry) + (wy * uz - wz * uy)
+        drift_c[r0 + 1] = drift6[1] + (az * rx - ax * rz) + (wz * ux - wx * uz)
+        drift_c[r0 + 2] = drift6[2] + (ax * ry - ay * rx) + (wx * uy - wy * ux)
+
+
+@njit(cache=True)
 def task_off(w):
     for i in range(w.shape[0]):
         w[i] = 0.0
@@ -213,6 +239,7 @@ def warm_up() -> None:
     swing_orientation_task(J[24:27], drift[24:27], a_des[24:27], w[24:27], m6, np.zeros(6), np.zeros(6), m3, m3,
                            0.1, e3, e3, e3)
     task_off(w[24:27])
+    foot_points(np.zeros((12, nv)), np.zeros(12), 0, m6, np.zeros(6), np.zeros(6), m3, np.zeros((2, 3)))
     n, m = nv + 12, 26
     H, g, A, lo, hi = np.zeros((n, n)), np.zeros(n), np.zeros((m, n)), np.zeros(m), np.zeros(m)
     build_qp(H, g, A, lo, hi, J, drift, a_des, w, 1e-4, np.eye(nv), np.zeros(nv), np.zeros((12, nv)), True, True,
