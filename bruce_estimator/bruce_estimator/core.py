@@ -63,6 +63,17 @@ class ComplementaryEstimator:
         self.model = self.robot.pin_model
         self.data = self.model.createData()
         self.point_frames = {s: [self.robot.frame_id(f) for f in desc.CONTACT_FRAMES[s]] for s in SIDES}
+        self.ankle_frames = {s: self.robot.frame_id(desc.ANKLE_FRAMES[s]) for s in SIDES}
+        self._foot_offsets = {}  # toe and heel in the ankle frame (the same body)
+        for s_, fid in self.ankle_frames.items():
+            anchor = self.model.frames[fid]
+            offs = []
+            for pf in self.point_frames[s_]:
+                fr = self.model.frames[pf]
+                if fr.parentJoint != anchor.parentJoint:
+                    raise RuntimeError(f"contact frame {fr.name} is not on the {s_} ankle's body")
+                offs.append((anchor.placement.inverse() * fr.placement).translation)
+            self._foot_offsets[s_] = np.array(offs)
         self._q = pin.neutral(self.model)  # base at the identity: kinematics in the base frame
         self._v = np.zeros(self.model.nv)
         self._pts = {side: np.zeros((3, 3)) for side in SIDES}
@@ -183,15 +194,12 @@ class ComplementaryEstimator:
         self._com_b = pin.centerOfMass(m, d, self._q, self._v, False).copy()
         self._vcom_b = d.vcom[0].copy()
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        # per foot: rows 0 toe, 1 heel, 2 midpoint (the sole centre)
-        for side, (toe, heel) in self.point_frames.items():
-            pts, vel = self._pts[side], self._pts_vel[side]
-            pts[0] = pin.updateFramePlacement(m, d, toe).translation
-            pts[1] = pin.updateFramePlacement(m, d, heel).translation
-            vel[0] = pin.getFrameVelocity(m, d, toe, lwa).linear
-            vel[1] = pin.getFrameVelocity(m, d, heel, lwa).linear
-            pts[2] = 0.5 * (pts[0] + pts[1])
-            vel[2] = 0.5 * (vel[0] + vel[1])
+        # per foot: rows 0 toe, 1 heel, 2 midpoint (the sole centre), from the ankle frame (one placement and
+        # one velocity per foot; the points are on the same rigid body)
+        for side, fid in self.ankle_frames.items():
+            placement = pin.updateFramePlacement(m, d, fid)
+            K.foot_points(placement.rotation, placement.translation, pin.getFrameVelocity(m, d, fid, lwa).vector,
+                          self._foot_offsets[side], self._pts[side], self._pts_vel[side])
 
     def _update_contacts(self, contacts: np.ndarray) -> None:
         """Debounced contact per foot, and which point anchors it: the toe or the heel

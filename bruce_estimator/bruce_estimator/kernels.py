@@ -107,6 +107,25 @@ def com_state(pos, vel, R, angvel, com_b, vcom_b, com_pos, com_vel):
         com_vel[i] = vel[i] + cross[i] + R[i, 0] * vcom_b[0] + R[i, 1] * vcom_b[1] + R[i, 2] * vcom_b[2]
 
 
+@njit(cache=True)
+def foot_points(R, pos, vel6, offsets, pts, vel):
+    """A foot's toe, heel and sole centre (rows 0, 1, 2 of ``pts``, ``vel``) from its ankle frame: the points at
+    r = R o on the same rigid body, p = pos + r, v = v_ankle + w x r (all in the base frame here)."""
+    wx, wy, wz = vel6[3], vel6[4], vel6[5]
+    for k in range(2):
+        o = offsets[k]
+        for i in range(3):
+            r_i = R[i, 0] * o[0] + R[i, 1] * o[1] + R[i, 2] * o[2]
+            pts[k, i] = pos[i] + r_i
+        rx, ry, rz = pts[k, 0] - pos[0], pts[k, 1] - pos[1], pts[k, 2] - pos[2]
+        vel[k, 0] = vel6[0] + wy * rz - wz * ry
+        vel[k, 1] = vel6[1] + wz * rx - wx * rz
+        vel[k, 2] = vel6[2] + wx * ry - wy * rx
+    for i in range(3):
+        pts[2, i] = 0.5 * (pts[0, i] + pts[1, i])
+        vel[2, i] = 0.5 * (vel[0, i] + vel[1, i])
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module."""
     R, z3 = np.eye(3), np.zeros(3)
@@ -115,3 +134,4 @@ def warm_up() -> None:
     propagate(z3.copy(), z3.copy(), R, z3, 9.81, 0.002)
     kinematic_correction(z3.copy(), z3.copy(), R, z3, z3, z3, z3, 0.002, 10.0, 20.0, 0.15, z3.copy())
     com_state(z3, z3, R, z3, z3, z3, z3.copy(), z3.copy())
+    foot_points(R, z3, np.zeros(6), np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
