@@ -17,6 +17,7 @@
   bruce bench bus         BEAR driver node on the fake robot: cycle time, CPU, wire floor -> DIR/bus.json
   bruce bench ros         CPU per received and published message, per type, executor and QoS -> DIR/ros.json
   bruce bag reindex BAG   make a killed recording readable again (rebuilds its index and metadata.yaml)
+  bruce chaos             faults and bad input injected into the graph -> DIR/chaos.md (the README's table)
   bruce bear check --port P   read-only start-up check of a real BEAR bus (changes nothing)
 """
 
@@ -381,6 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, module, help_ in (("record", "recorder:record_main", "record topics into an MCAP bag (rosbag2 layout)"),
                                 ("play", "recorder:play_main", "replay a bag at its recorded timing"),
                                 ("bag", "recorder:bag_main", "bag tools: bruce bag reindex BAG (a killed recording)"),
+                                ("chaos", "chaos:main", "faults and bad input injected into the graph: a table"),
                                 ("teleop", "teleop:main", "keyboard teleoperation on /cmd_vel"),
                                 ("status", "status:main", "one-screen live view of the graph")):
         sp = sub.add_parser(name, help=help_, add_help=False)
@@ -426,6 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "bag": "recorder:bag_main",
+             "chaos": "chaos:main",
              "teleop": "teleop:main",
              "status": "status:main"}
 

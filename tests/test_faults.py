@@ -1,0 +1,41 @@
+"""Faults and bad input injected into the running graph (issue 15): the robot stays safe, nothing is hidden.
+The same injections as `bruce chaos` (bruce_bringup.chaos), with their pass criteria."""
+
+import pytest
+
+from bruce_bringup import chaos
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
+
+
+def _ok(out):
+    assert out.ok, (out.observed, out.details)
+    return out
+
+
+def test_a_paused_controller_in_lockstep_is_not_a_fault(ros_domain, tmp_path):
+    """15.2: SIGSTOP of the control process for 1 s used to trip the 0.5 s wall-clock watchdog (FAULT, the robot
+    collapsed, re-arming refused); in lockstep the robot's time now waits for it."""
+    out = _ok(chaos.paused_controller(1.0, log_dir=tmp_path))
+    assert out.details["watchdog_trips"] == 0 and out.details["mode_after"] == 1
+
+
+def test_a_flood_of_invalid_commands_is_counted_and_does_not_starve_the_valid_ones(ros_domain, tmp_path):
+    """15.3: a Python publisher's flood of NaN commands (~10-20 kHz here) used to make the sim time out and damp;
+    the rejected ones the node sees are counted and the controller's commands still get through."""
+    out = _ok(chaos.invalid_command_flood(3.0, log_dir=tmp_path))
+    d = out.details
+    assert d["rejected_counted"] > 0 and d["watchdog_trips"] == 0
+    assert d["valid_accepted"] > 0.8 * 500 * 3.0 * 0.5  # the controller kept commanding (lockstep: >= 0.5x here)
+
+
+def test_an_extreme_cmd_vel_is_clamped_reported_and_walked(ros_domain, tmp_path):
+    """15.8: a 100 m/s /cmd_vel was clamped silently; now /diagnostics counts it and the target shows the limit."""
+    out = _ok(chaos.extreme_cmd_vel(log_dir=tmp_path))
+    assert out.details["cmd_vel_clamped"] > 0 and out.details["cmd_target"].startswith("0.500")
+
+
+def test_a_dead_planner_while_walking_ends_in_standing(ros_domain, tmp_path):
+    """15.10: the planner killed while walking used to mean FAULT, damping and a fall 0.58 s later."""
+    out = _ok(chaos.planner_dies(log_dir=tmp_path))
+    assert out.time_to_safe_s is not None and out.time_to_safe_s < 0.5
