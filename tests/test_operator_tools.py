@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -75,7 +74,6 @@ def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
 
 
 @pytest.mark.ros
-@pytest.mark.slow  # opt-in: in 2 of 5 fresh-clone CI runs a node of the profile exited early under load
 def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -97,7 +95,8 @@ def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tm
 
         assert spin_until(rclpy_node, lambda: bus().get("state") == "RUNNING", 90.0), bus()
         assert spin_until(rclpy_node, lambda: "bruce_sensor_board" in diag, 10.0)
-        time.sleep(1.0)
+        c0 = int(bus().get("cycles", 0))
+        assert spin_until(rclpy_node, lambda: int(bus().get("cycles", 0)) > c0 + 500, 10.0), bus()  # it keeps cycling
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
