@@ -8,6 +8,8 @@ The controllers: bruce-control (the estimator, the planner and the WBC as three 
 estimate and the plan handed over in memory: the in-process runner's tick, no DDS on the control loop).
 ``compose=False`` runs them as three separate processes instead (every hand-over over DDS). The list is in stop
 order: controllers first, the robot's drivers next, the recorder last (the launcher starts it in reverse).
+Every profile also runs bruce-state-publisher (/robot_description, /tf, /tf_static, /footstep_markers), and
+``foxglove=True`` adds bruce-foxglove (a Foxglove WebSocket bridge): both stop first (they only watch).
 """
 
 from __future__ import annotations
@@ -39,6 +41,10 @@ class GraphOptions:
     controller_params: dict = field(default_factory=dict)  # -p overrides of every controller node (wildcard)
     planner_params: dict = field(default_factory=dict)  # -p overrides of the planner only
     extra_ros_args: list = field(default_factory=list)  # every ROS node (e.g. -p control_rate_hz:=1000)
+    state_publisher: bool = True  # bruce-state-publisher (/robot_description, /tf, /tf_static, /footstep_markers)
+    foxglove: bool = False  # bruce-foxglove: the graph's topics on a Foxglove WebSocket
+    foxglove_host: str = "127.0.0.1"  # its bind address (0.0.0.0: reachable from the network)
+    foxglove_port: int = 8765
 
 
 def _p(key: str, value) -> list:
@@ -65,7 +71,7 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
     for r in o.remap:
         extra += ["-r", r]
     ctrl = _params_args(o.controller_params) + extra
-    specs: list[NodeSpec] = []
+    specs: list[NodeSpec] = _viz_specs(o, params_dir, sim_time)
     if o.hold:
         specs.append(node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=sim_time, ros_args=extra))
         specs.append(node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=sim_time,
@@ -100,6 +106,25 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
         specs.append(NodeSpec("fake_robot", "bruce_bear_driver.fake_robot",
                               argv=["--link-dir", str(link), "--params", str(params_dir)]))
     return _with_recorder(specs, o, sim_time)
+
+
+def _viz_specs(o: GraphOptions, params_dir: Path, sim_time: bool) -> list[NodeSpec]:
+    """The viewers, first in the stop order. They get the graph's namespace and remappings but not the -p
+    values meant for the controllers (their parameters are their own schemas' defaults, or
+    params/state_publisher.yaml if there is one). Neither subscribes /clock through rclpy's time source: the state
+    publisher's /tf carries its inputs' stamps and its timer is steady; the bridge polls /clock (--sim-time)."""
+    names = ["-r", f"__ns:=/{o.namespace.strip('/')}"] if o.namespace else []
+    for r in o.remap:
+        names += ["-r", r]
+    specs = []
+    if o.foxglove:
+        argv = ["--host", str(o.foxglove_host), "--port", str(int(o.foxglove_port))]
+        argv += ["--sim-time"] if sim_time else []
+        specs.append(NodeSpec("foxglove", "bruce_viz.foxglove_bridge", argv=argv + ["--ros-args", *names]))
+    if o.state_publisher:
+        own = params_dir / "state_publisher.yaml"
+        specs.append(NodeSpec("state_publisher", "bruce_viz.state_publisher", own if own.exists() else None, names))
+    return specs
 
 
 def _with_recorder(specs: list, o: GraphOptions, sim_time: bool) -> list:

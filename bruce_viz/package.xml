@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>bruce_viz</name>
+  <version>0.1.0</version>
+  <description>Seeing the robot: /robot_description, /tf and /tf_static from Pinocchio's forward kinematics (the
+    robot_state_publisher role), footstep markers, and a Foxglove WebSocket bridge of the graph's topics.</description>
+  <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_description</exec_depend>
+  <exec_depend>bruce_bringup</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
