@@ -103,7 +103,7 @@ def com_height() -> float:
     return load_node_params(WBC, WBC_PARAMS)["stand_com_height"]
 
 
-def lipm_bound(direction_deg: float, phase: float, com_height: float) -> float:
+def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> float:
     from bruce_description.params import load_node_params
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
     from bruce_planner.lipm import max_recoverable_impulse
@@ -111,14 +111,14 @@ def lipm_bound(direction_deg: float, phase: float, com_height: float) -> float:
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)
     a = math.radians(direction_deg)
     t_push = LIPM_STEPS_BEFORE_PUSH * p["t_nom"] + phase * p["t_nom"]  # nominal steps last exactly T_nom
-    return max_recoverable_impulse(p, com_height, (math.cos(a), math.sin(a)), lo=0.0, hi=LIPM_HI, tol=LIPM_TOL,
+    return max_recoverable_impulse(p, com_height, (math.cos(a), math.sin(a)), lo=0.0, hi=LIPM_HI, tol=tol,
                                    t_push=t_push, duration=t_push + LIPM_AFTER_S, cmd=(WALK_SPEED, 0.0, 0.0))
 
 
-def lipm_cell(direction_deg: float, phase: float, com_height: float) -> dict:
+def lipm_cell(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> dict:
     """One LIPM bound (a sweep task)."""
-    return {"direction_deg": direction_deg, "phase": phase, "lipm_bound_Ns": lipm_bound(direction_deg, phase,
-                                                                                        com_height)}
+    return {"direction_deg": direction_deg, "phase": phase,
+            "lipm_bound_Ns": lipm_bound(direction_deg, phase, com_height, tol)}
 
 
 def walks(duration: float, cmd, **sim) -> bool:
@@ -145,12 +145,12 @@ def directions_deg(directions: int) -> list[float]:
 
 
 def lipm_table(directions: int = 8, phases=PHASES, height: float | None = None, workers: int | None = None,
-               address: str | None = None) -> list[dict]:
+               address: str | None = None, tol: float = LIPM_TOL) -> list[dict]:
     """The LIPM bound per direction and phase, one sweep task each."""
     from . import sweep
 
     h = com_height() if height is None else height
-    cells = [{"direction_deg": d, "phase": float(ph), "com_height": h} for d in directions_deg(directions)
+    cells = [{"direction_deg": d, "phase": float(ph), "com_height": h, "tol": tol} for d in directions_deg(directions)
              for ph in phases]
     results = sweep.run(lipm_cell, cells, workers=workers, address=address, setup=(), label="LIPM bounds")
     return [r.value if r.ok else {**r.params, "lipm_bound_Ns": None, "error": r.error} for r in results]
@@ -170,7 +170,7 @@ def _ladder_best(rungs, walked) -> float:
 def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: float = IMPULSE_HI,
         quick: bool = False, workers: int | None = None, address: str | None = None, parts=PARTS, seed: int = 0,
         walk_from_s: float = WALK_FROM_S, push_after_s: float = PUSH_AFTER_S, recover_s: float = RECOVER_S,
-        progress: bool = True) -> dict:
+        lipm_tol: float = LIPM_TOL, progress: bool = True) -> dict:
     from . import sweep
 
     unknown = set(parts) - set(PARTS)
@@ -180,7 +180,7 @@ def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: f
     height = com_height()
     t0 = time.monotonic()
     res = {"walk_speed": WALK_SPEED, "push_duration_s": PUSH_DURATION, "bisection_iters": iters,
-           "resolution_Ns": hi / 2 ** iters, "pushes": []}
+           "resolution_Ns": hi / 2 ** iters, "lipm_resolution_Ns": lipm_tol, "pushes": []}
 
     def say(msg):
         print(f"[{time.monotonic() - t0:6.0f} s] {msg}", flush=True)
@@ -200,7 +200,8 @@ def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: f
     if "mass" in parts:
         tasks += [sweep.Task(walk_cell, {"duration": MASS_DURATION_S, "cmd": [WALK_SPEED, 0.0, 0.0], "mass_scale": k},
                              "mass") for k in MASS_LADDER]
-    tasks += [sweep.Task(lipm_cell, {"direction_deg": d, "phase": ph, "com_height": height}, "lipm") for d, ph in grid]
+    tasks += [sweep.Task(lipm_cell, {"direction_deg": d, "phase": ph, "com_height": height, "tol": lipm_tol}, "lipm")
+              for d, ph in grid]
 
     with sweep.Engine(workers, address, setup=(sweep.WARM_UP,), progress=progress) as eng:
         say(f"{len(tasks)} tasks on {eng.n_workers} worker(s) ({'cluster ' + address if address else 'local'}); "

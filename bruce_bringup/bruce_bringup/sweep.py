@@ -45,6 +45,7 @@ import csv
 import importlib
 import itertools
 import json
+import logging
 import math
 import os
 import signal
@@ -61,6 +62,7 @@ LOCALHOST = "127.0.0.1"
 THREADS_PER_WORKER = 1  # the cores are single-threaded Python: one task per worker process at a time
 ALLOWED_FAILURES = 0  # a task whose worker died is reported, not retried (the sim is deterministic)
 CONNECT_TIMEOUT_S = 30.0  # reaching a cluster by address
+ENGINE_LOG_LEVEL = logging.ERROR  # the local engine's own logs (the sweep reports its cells' failures itself)
 ABORT_GRACE_S = 1.0  # on Ctrl-C a busy local worker gets this long to stop, then it is killed
 REAP_TIMEOUT_S = 5.0  # after that, how long to wait for the killed worker processes to be gone
 PROGRESS_INTERVAL_S = 2.0  # progress lines at most this often when stderr is not a terminal
@@ -153,6 +155,19 @@ class WorkerSetup(WorkerPlugin):
     def setup(self, worker) -> None:
         for path in self.setups:
             _resolve(path)()
+
+
+class LocalWorker(WorkerPlugin):
+    """A local worker ignores SIGINT: a terminal's Ctrl-C reaches the whole process group, and the
+    driver alone stops the sweep (it stops the workers itself, in ABORT_GRACE_S)."""
+
+    name = "bruce-sweep-local-worker"
+
+    def setup(self, worker) -> None:
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class Progress:
@@ -258,8 +273,10 @@ class Engine:
                 n = self.workers_requested or default_workers()
                 with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=THREADS_PER_WORKER, processes=True,
-                                                host=LOCALHOST, dashboard_address=None, scheduler_port=0)
+                                                host=LOCALHOST, dashboard_address=None, scheduler_port=0,
+                                                silence_logs=ENGINE_LOG_LEVEL)
                 self.client = Client(self.cluster)
+                self.client.register_plugin(LocalWorker())
                 self._pids = {w.pid for w in self.cluster.workers.values() if getattr(w, "pid", None)}
             else:
                 address = self.address if "://" in self.address else f"tcp://{self.address}"
