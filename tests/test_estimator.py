@@ -207,7 +207,7 @@ def test_orientation_error_below_1_deg_against_mujoco(ground_truth_run):
 
 
 def test_base_velocity_rms_error_below_5_cm_per_s_against_mujoco(ground_truth_run):
-    assert math.sqrt(np.mean(ground_truth_run["vel"] ** 2)) < 0.05
+    assert math.sqrt(np.mean(ground_truth_run["vel"] ** 2)) < 0.01  # measured 0.0031 m/s (500 Hz, noise on)
 
 
 def test_com_error_below_1_cm_against_mujoco(ground_truth_run):

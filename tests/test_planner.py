@@ -107,11 +107,14 @@ def test_qp_objective_is_minimal_among_feasible_perturbations():
     _, _, vt = np.linalg.svd(a_eq)
     null = vt[a_eq.shape[0]:].T  # directions that keep (5b, 5c)
     rng = np.random.default_rng(0)
+    feasible = 0
     for _ in range(200):
         x = x0 + null @ rng.normal(0, 1e-3, null.shape[1])
         ax = qp.A @ x
         if np.all(ax[~eq] >= qp.lo[~eq]) and np.all(ax[~eq] <= qp.hi[~eq]):
+            feasible += 1
             assert qp.cost(x) >= c0 - 1e-9
+    assert feasible >= 100, feasible  # the check really ran (an active bound would make most samples infeasible)
 
 
 def test_reachability_box_keeps_the_legs_from_crossing():

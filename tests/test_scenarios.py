@@ -37,7 +37,7 @@ def test_push_recovery_as_in_the_paper(push_run):
     _sc, _s, m = push_run
     assert not m["fell"]
     assert m["duration_s"] >= 9.99
-    assert m["max_tilt_deg"] < 25.0
+    assert m["max_tilt_deg"] < 15.0  # measured 8.2-8.8 deg over seeds 0-2 (500 Hz, noise on)
 
 
 def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
@@ -61,9 +61,9 @@ def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
 
 
 def test_walks_on_random_1_cm_slats_for_most_seeds():
-    """The paper's slats: random 1 cm boards at 0.3 m/s for 10 s. Measured with the slip-gated
-    estimator: all three seeds walk (2.8-2.9 m); before it seed 1 fell at 7.9 s (the feet straddling
-    slat edges, every step at the 0.18 s bound). At least two of three must walk."""
+    """The paper's slats: random 1 cm boards at 0.3 m/s for 10 s. Measured at 500 Hz (in-process): seeds 2, 3, 4
+    and 5 walk (2.7-2.9 m); seed 1 falls at 1.7 m (its feet straddle slat edges). What holds, and what this
+    asserts: at least two of seeds 1-3 walk. (At 1 kHz all three walked.)"""
     walked = []
     for seed in (1, 2, 3):
         sc = Scenario(duration=10.0, commands=[(0.0, 0.3, 0.0, 0.0)], terrain="slats", terrain_height=0.01,

@@ -28,7 +28,7 @@ def test_moves_forward_and_adapts_step_timing_within_bounds(forward_walk):
     t, com = np.array(log.t), np.array(log.com)
     i0 = np.searchsorted(t, 4.0)
     v = (com[-1, :2] - com[i0, :2]) / (t[-1] - t[i0])
-    assert 0.1 < v[0] < 0.35  # commanded 0.2 m/s; uncalibrated (see the README)
+    assert abs(v[0] - 0.2) < 0.05  # commanded 0.2 m/s (with the planner's velocity calibration); measured 0.235
     assert abs(v[1]) < 0.1
     p = runner.planner.p
     durations = np.array([d for d in log.step_duration if np.isfinite(d)])

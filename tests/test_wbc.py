@@ -191,5 +191,5 @@ def test_tracks_a_com_height_step(standing_run):
     t_step = standing_run["stepped"]
     before = [z for t, z in standing_run["com_z"] if t_step - 1.0 < t < t_step]
     after = [z for t, z in standing_run["com_z"] if t > t_step + 1.0]
-    assert np.mean(before) - np.mean(after) == pytest.approx(0.02, abs=0.003)
+    assert np.mean(before) - np.mean(after) == pytest.approx(0.02, abs=0.001)  # measured 20.07 mm
     assert np.std(after) < 1e-3
