@@ -23,12 +23,13 @@ def control_period() -> float:
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; chosen when mujoco is first imported
-_domains = itertools.count((os.getpid() % 40) * 5 + 10)  # distinct per test run and test
+DOMAIN_RANGE = 100  # ROS_DOMAIN_ID 1-100: the range whose ports stay below Linux's ephemeral ports (0 left free)
+_domains = itertools.count((os.getpid() % 20) * 5)  # distinct per test run and test
 
 
 @pytest.fixture
 def ros_domain(monkeypatch):
-    domain = next(_domains) % 200 + 1
+    domain = next(_domains) % DOMAIN_RANGE + 1
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return domain

@@ -3,7 +3,6 @@
 import math
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -138,11 +137,17 @@ def test_push_reset_and_pause_services(rclpy_node, node_process):
     assert call(reset, Trigger.Request()).success
     paused = call(step, StepSim.Request(pause=True, steps=0))
     t0 = paused.sim_time
-    time.sleep(0.3)
     dt = control_period()
+    probe = Probe(node)
+
+    def ticks_seen(n):  # the paused sim keeps publishing its sensors: wait for n of them, not for a time
+        probe.msgs["js"].clear()
+        return spin_until(node, lambda: len(probe.msgs["js"]) >= n, 10.0)
+
+    assert ticks_seen(50)
     assert call(step, StepSim.Request(pause=True, steps=0)).sim_time == pytest.approx(t0, abs=1.5 * dt)
     call(step, StepSim.Request(pause=True, steps=10))
-    time.sleep(0.3)
+    assert ticks_seen(50)  # 50 published ticks later the 10 steps are long done
     t1 = call(step, StepSim.Request(pause=True, steps=0)).sim_time
     assert t1 - t0 == pytest.approx(10 * dt, abs=1.5 * dt)
     resumed = call(step, StepSim.Request(pause=False))
