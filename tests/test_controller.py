@@ -71,3 +71,24 @@ def test_one_command_per_state_stamped_with_its_time():
     assert len(seen) == r.ticks
     assert all(t == stamp for t, stamp, _m in seen)
     assert seen[-1][2] == MODE_DIRECT_FORCE
+
+
+def test_a_failed_qp_holds_the_last_torques_then_faults_after_qp_fail_ticks():
+    from bruce_planner.qp import QPResult
+
+    r = InprocRunner()
+    r.run_until(1.0)  # standing
+    c = r.controller
+    assert c.mode == modes.STANDING
+    held = r.sim.command.tau_ff.copy()
+    real = c.core.backend.solve
+    c.core.backend.solve = lambda *a, **k: QPResult(None, -3, 1.0)  # the solver fails from now on
+    n = r.wp["qp_fail_ticks"]
+    for _ in range(n):
+        r.tick()
+        assert c.mode == modes.STANDING  # within the allowance: ...
+        np.testing.assert_array_equal(r.sim.command.tau_ff, held)  # ... the last good torques are held
+    r.tick()
+    assert c.mode == modes.FAULT and "QP failed" in c.reason
+    assert r.sim.command.mode == MODE_DAMPING
+    c.core.backend.solve = real

@@ -264,3 +264,35 @@ def test_accel_compensation_keeps_the_attitude_level_while_the_body_accelerates(
     plain = _accelerating(0.0)
     assert plain == pytest.approx(math.degrees(math.atan(1.0 / 9.81)) * (1 - math.exp(-0.5 * 8.0)), rel=0.1)
     assert _accelerating(0.005) < 0.1 * plain
+
+
+def test_the_gyro_bias_integral_learns_a_constant_roll_rate_bias():
+    """A level robot at rest whose gyro reads a constant bias about x: the proportional correction alone leaves
+    a steady tilt of about bias / k; the integral term drives the bias estimate to the true bias (its tilt
+    component), so the steady tilt error goes to zero."""
+    bias = np.array([0.02, 0.0, 0.0])
+    errs = {}
+    for gain in (0.0, 0.2):
+        est = make_est(gyro_bias_gain=gain, accel_gate=20.0)
+        est.reset(base_rot=np.eye(3))
+        for i in range(1, 40001):  # 40 s at 1 kHz
+            est.update(sample(i * 0.001, gyro=bias))
+        errs[gain] = tilt_error(est.state.base_rot, np.eye(3))
+        if gain > 0:
+            np.testing.assert_allclose(est.gyro_bias, bias, atol=2e-4)
+    k = make_est().p["orientation_gain"]
+    assert errs[0.0] == pytest.approx(math.asin(bias[0] / k), rel=0.05)  # tilt = asin(b / k) without it
+    assert errs[0.2] < 0.01 * errs[0.0]
+
+
+def test_the_accelerometer_gate_skips_the_correction_while_the_body_accelerates_hard():
+    """|f| far from g (a hard touchdown, a push): the tilt is not pulled towards the wrong 'up'."""
+    tilted = pin.rpy.rpyToMatrix(0.2, 0.0, 0.0)
+    hard = np.array([0.0, 0.0, 9.81 + 6.0])  # 6 m/s^2 over g along the body z: outside a 3 m/s^2 gate
+    for gate, moves in ((3.0, False), (20.0, True)):
+        est = make_est(gyro_bias_gain=0.0, accel_gate=gate)
+        est.reset(base_rot=tilted)
+        for i in range(1, 501):
+            est.update(sample(i * 0.001, accel=hard))
+        change = tilt_error(est.state.base_rot, tilted)
+        assert (change > 1e-3) == moves, (gate, change)

@@ -54,7 +54,11 @@ def test_task_jacobians_and_drifts_match_finite_differences():
     wbc.set_state(*state)
     ref = standing_reference(wbc, p)
     ref.swing_pos = {"r": (np.zeros(3), np.zeros(3), np.zeros(3))}
+    yaw = 0.4  # the swing orientation task's rows are in this heading frame
+    ref.swing_yaw = {"r": yaw}
+    heading = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
     base = {name: (J.copy(), drift.copy()) for name, J, drift, _a, _w in wbc.tasks(ref)}
+    assert {"swing_orientation_r", "swing_position_r", "torso_orientation", "linear_momentum"} <= set(base)
     q0, v0 = wbc.q.copy(), wbc.v.copy()
     m, d = wbc.model, wbc.model.createData()
     h = 1e-6
@@ -68,7 +72,9 @@ def test_task_jacobians_and_drifts_match_finite_differences():
                "torso_orientation": pin.getFrameVelocity(m, d, wbc.base_id, pin.LOCAL_WORLD_ALIGNED).angular.copy()}
         for j in range(len(CONTACTS)):
             out[f"contact_{j}"] = pin.getFrameVelocity(m, d, wbc.contact_ids[j], pin.LOCAL_WORLD_ALIGNED).linear.copy()
-        out["swing_position_r"] = pin.getFrameVelocity(m, d, wbc.ankle_ids["r"], pin.LOCAL_WORLD_ALIGNED).linear.copy()
+        ankle = pin.getFrameVelocity(m, d, wbc.ankle_ids["r"], pin.LOCAL_WORLD_ALIGNED)
+        out["swing_position_r"] = ankle.linear.copy()
+        out["swing_orientation_r"] = heading.T @ ankle.angular  # the foot's rate in the heading frame
         return out
 
     vel0 = task_velocity(q0, v0)
@@ -77,8 +83,6 @@ def test_task_jacobians_and_drifts_match_finite_differences():
     dv = rng.normal(size=wbc.nv)
     vel2 = task_velocity(q0, v0 + h * dv)  # a velocity change: the Jacobian
     for name, (J, drift) in base.items():
-        if name.startswith("swing_orientation"):
-            continue
         np.testing.assert_allclose(J @ v0, vel0[name], atol=1e-9, err_msg=name)
         np.testing.assert_allclose((vel2[name] - vel0[name]) / h, J @ dv, atol=2e-4, err_msg=name)
         np.testing.assert_allclose((vel1[name] - vel0[name]) / h, drift, atol=2e-3 * (1 + np.abs(drift).max()),
@@ -100,8 +104,27 @@ def test_torques_of_eq10_equal_rnea_with_the_solved_accelerations_and_forces():
         J = pin.computeFrameJacobian(m, d, wbc.q, fid, pin.LOCAL_WORLD_ALIGNED)[0:3]
         tau_rnea = tau_rnea - J.T @ out.forces[j]
     assert np.abs(tau_rnea[0:6]).max() < 1e-8  # (8b) holds
-    unclamped = np.abs(tau_rnea[6:]) < desc.TORQUE_LIMIT
-    np.testing.assert_allclose(out.tau[unclamped], tau_rnea[6:][unclamped], atol=1e-8)
+    # (10) and its clamp: every joint's torque is RNEA's, saturated at the actuator limit
+    np.testing.assert_allclose(out.tau, np.clip(tau_rnea[6:], -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT), atol=1e-8)
+    assert np.abs(out.tau).max() <= desc.TORQUE_LIMIT
+
+
+def test_eq10_torques_saturate_at_the_actuator_limit():
+    """A state that asks for more than the BEARs give: the clamp itself (not masked out)."""
+    p = params()
+    wbc = WholeBodyController(p)
+    wbc.set_state(*random_state(5, scale=3.0))
+    ref = standing_reference(wbc, p)
+    ref.com_pos[2] += 0.3  # a large height error: big accelerations, big torques
+    out = wbc.solve(ref)
+    assert out.status == 1
+    m, d = wbc.model, wbc.model.createData()
+    tau = pin.rnea(m, d, wbc.q, wbc.v, out.qdd)
+    for j, fid in enumerate(wbc.contact_ids):
+        tau = tau - pin.computeFrameJacobian(m, d, wbc.q, fid, pin.LOCAL_WORLD_ALIGNED)[0:3].T @ out.forces[j]
+    over = np.abs(tau[6:]) > desc.TORQUE_LIMIT
+    assert over.any(), np.abs(tau[6:]).max()  # the case really saturates
+    np.testing.assert_allclose(out.tau[over], np.sign(tau[6:][over]) * desc.TORQUE_LIMIT, atol=1e-12)
 
 
 def test_static_double_support_balances_gravity_with_gravity_compensation_torques():
