@@ -221,22 +221,33 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
+    """The hold profile in lockstep with the bridge, recorded to a bag (the recorder takes every topic)."""
+    import yaml
+
     from bruce_bringup.graph import GraphOptions, graph_specs
     from bruce_bringup.launcher import Launcher
 
     domain = next(conftest._domains) % 200 + 1
     port = _free_port()
+    tmp = tmp_path_factory.mktemp("viz_graph")
+    bag = tmp / "bag"
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("ROS_DOMAIN_ID", str(domain))
         mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        specs = graph_specs(GraphOptions(profile="sim", lockstep=True, hold=True, foxglove=True, foxglove_port=port))
-        launcher = Launcher(specs, log_dir=tmp_path_factory.mktemp("viz_graph"), quiet=True)
+        specs = graph_specs(GraphOptions(profile="sim", lockstep=True, hold=True, foxglove=True, foxglove_port=port,
+                                         record=bag))
+        launcher = Launcher(specs, log_dir=tmp / "logs", quiet=True)
         launcher.start()
         try:
-            yield {"port": port, "launcher": launcher, "log_dir": launcher.log_dir}
+            yield {"port": port, "launcher": launcher}
         finally:
             codes = launcher.shutdown()
     assert codes.get("state_publisher") == 0 and codes.get("foxglove") == 0, codes
+    # the viewers' topics are in the bag (the latched ones although the recorder started first)
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts.get("/robot_description", 0) >= 1 and counts.get("/tf_static", 0) >= 1, counts
+    assert counts.get("/tf", 0) >= 10, counts
 
 
 def _probe():
