@@ -238,10 +238,21 @@ def graph(tmp_path_factory):
                                          record=bag))
         launcher = Launcher(specs, log_dir=tmp / "logs", quiet=True)
         launcher.start()
+        # a second state publisher on /robot_state (source:=robot_state), its outputs under *_rs
+        from bruce_viz.config import STATE_PUBLISHER_PARAMS
+
+        values = {q.name: q.default for q in STATE_PUBLISHER_PARAMS} | {"source": "robot_state"}
+        (tmp / "rs.yaml").write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
+        rs = conftest.NodeProcess("bruce_viz.state_publisher", tmp / "rs.yaml",
+                                  "-r", "__node:=bruce_state_publisher_rs", "-r", "/tf:=/tf_rs",
+                                  "-r", "/tf_static:=/tf_static_rs", "-r", "robot_description:=robot_description_rs",
+                                  "-r", "footstep_markers:=footstep_markers_rs")
         try:
             yield {"port": port, "launcher": launcher}
         finally:
+            rs_code, rs_out = rs.stop()
             codes = launcher.shutdown()
+    assert rs_code == 0, rs_out
     assert codes.get("state_publisher") == 0 and codes.get("foxglove") == 0, codes
     # the viewers' topics are in the bag (the latched ones although the recorder started first)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -314,6 +325,41 @@ def test_state_publisher_gives_the_urdf_and_a_tf_tree_rooted_at_odom(graph):
             toe, heel = soles(s)
             assert np.linalg.norm(toe - heel) == pytest.approx(generate.TOE_X - generate.HEEL_X, abs=1e-6)
             assert toe[0] > heel[0]
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.ros
+def test_state_publisher_on_robot_state_has_the_base_only_when_the_estimate_is_valid(graph):
+    import rclpy
+
+    from tf2_msgs.msg import TFMessage
+
+    ctx, node = _probe()
+    tf, base_z = {}, []
+
+    def on_tf(msg):
+        for t in msg.transforms:
+            tf[t.child_frame_id] = t.header.frame_id
+            if t.child_frame_id == "base_link":
+                base_z.append(t.transform.translation.z)
+
+    def rooted_at_odom(child):
+        for _ in range(len(tf) + 1):
+            if child == "odom":
+                return True
+            child = tf.get(child)
+        return False
+
+    node.create_subscription(TFMessage, "/tf_rs", on_tf, 10)
+    try:
+        ok = conftest.spin_until(node, lambda: len(base_z) >= 5 and sum(map(rooted_at_odom, list(tf))) >= 11,
+                                 GRAPH_DEADLINE_S)
+        assert ok, (tf, base_z[:5], graph["launcher"].dead())
+        assert tf["base_link"] == "odom" and all(map(rooted_at_odom, tf))
+        # never the origin of an estimator still initialising: the base stands at its height
+        assert all(0.3 < z < 0.55 for z in base_z), base_z[:10]
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)

@@ -6,6 +6,10 @@ STATE_PUBLISHER_NODE = "bruce_state_publisher"
 BRIDGE_NODE = "bruce_foxglove"
 
 STATE_PUBLISHER_PARAMS = (
+    Param("source", "str", "joint_states", "where the pose comes from: 'joint_states' (the leg joints from "
+          "/joint_states, odom -> base from /odom; the robot_state_publisher way) or 'robot_state' (both from the "
+          "estimator's /robot_state at 100 Hz, base only while valid: a fifth of the messages to receive)",
+          choices=("joint_states", "robot_state")),
     Param("publish_rate_hz", "float", 50.0, "rate of /tf (the newest /joint_states and /odom, decimated on a steady "
           "timer; a new joint state is needed for a new /tf) [Hz]", min=1.0, max=200.0),
     Param("marker_rate_hz", "float", 10.0, "rate of /footstep_markers (the newest /footstep_plan) [Hz]; 0 = no "

@@ -4,7 +4,8 @@ Publishes  /robot_description (std_msgs/String, the URDF; reliable, transient lo
            /tf_static (tf2_msgs/TFMessage; transient local): the URDF's fixed joints (IMU, toe, heel, sole,
                       ankle frames), once
            /tf (tf2_msgs/TFMessage) at publish_rate_hz: odom -> base_link from /odom, and parent -> child of
-                      every movable joint from /joint_states (stamped with their messages' stamps)
+                      every movable joint from /joint_states (stamped with their messages' stamps); with
+                      source:=robot_state both from the estimator's /robot_state (base only while it is valid)
            /footstep_markers (visualization_msgs/MarkerArray) at marker_rate_hz, from /footstep_plan
 Reads      /joint_states, /odom, /footstep_plan through polled subscriptions (best effort, depth 1, on a node
            no executor spins: nothing runs when a 500 Hz message arrives; one steady timer takes the newest).
@@ -46,7 +47,7 @@ class StatePublisher:
         from std_msgs.msg import String
         from visualization_msgs.msg import MarkerArray
 
-        from bruce_msgs.msg import FootstepPlan
+        from bruce_msgs.msg import FootstepPlan, RobotState
         from tf2_msgs.msg import TFMessage
 
         self.node = n = Node(STATE_PUBLISHER_NODE)
@@ -59,8 +60,12 @@ class StatePublisher:
         self.pub_tf = n.create_publisher(TFMessage, "/tf", ros_runtime.reliable_qos(10))
         self.pub_markers = n.create_publisher(MarkerArray, "footstep_markers", ros_runtime.reliable_qos(10))
         self.poller = Poller(STATE_PUBLISHER_NODE + "_inputs")
-        self.in_joints = self.poller.subscribe(JointState, "joint_states", best_effort(1))
-        self.in_odom = self.poller.subscribe(Odometry, "odom", best_effort(1))
+        self.from_state = p["source"] == "robot_state"
+        if self.from_state:
+            self.in_state = self.poller.subscribe(RobotState, "robot_state", best_effort(1))
+        else:
+            self.in_joints = self.poller.subscribe(JointState, "joint_states", best_effort(1))
+            self.in_odom = self.poller.subscribe(Odometry, "odom", best_effort(1))
         self.in_plan = self.poller.subscribe(FootstepPlan, "footstep_plan", best_effort(1))
         self._TransformStamped = TransformStamped
         # /tf as serialized messages updated in place: with odom -> base first, and without it (stale /odom)
@@ -101,18 +106,18 @@ class StatePublisher:
         tr.x, tr.y, tr.z = float(xyz[0]), float(xyz[1]), float(xyz[2])
         r.x, r.y, r.z, r.w = quat
 
-    def _joint_positions(self, msg):
-        if msg.name != self._names:
+    def _joint_positions(self, names, positions):
+        if names != self._names:
             try:
-                self._index = np.array([list(msg.name).index(j) for j in self.tree.joint_names])
+                self._index = np.array([list(names).index(j) for j in self.tree.joint_names])
             except ValueError:
                 self._index = None
-            self._names = msg.name
-        if self._index is None or len(msg.position) != len(msg.name):
+            self._names = names
+        if self._index is None or len(positions) != len(names):
             self.stats["rejected_joint_states"] += 1
             self.log.warning("joint_states without the URDF's joints: no /tf", throttle_duration_sec=5.0)
             return None
-        q = np.asarray(msg.position, dtype=float)[self._index]
+        q = np.asarray(positions, dtype=float)[self._index]
         if not np.all(np.isfinite(q)):
             self.stats["non_finite"] += 1
             return None
@@ -125,24 +130,35 @@ class StatePublisher:
             self.publish_markers()
 
     def publish_tf(self) -> None:
-        odom = self.in_odom.take()
-        if odom is not None:
-            self.odom, self.odom_received = odom, time.monotonic()
-        js = self.in_joints.take()
-        if js is None:
-            return
-        stamp = (js.header.stamp.sec, js.header.stamp.nanosec)
+        base = None  # (stamp, pose) of odom -> base
+        if self.from_state:
+            msg = self.in_state.take()
+            if msg is None:
+                return
+            names, positions = msg.joint_name, msg.q
+            if msg.valid:
+                base = (msg.header.stamp, msg.base_pose)
+        else:
+            odom = self.in_odom.take()
+            if odom is not None:
+                self.odom, self.odom_received = odom, time.monotonic()
+            msg = self.in_joints.take()
+            if msg is None:
+                return
+            names, positions = msg.name, msg.position
+            if self.odom is not None and time.monotonic() - self.odom_received <= self.p["odom_timeout_s"]:
+                base = (self.odom.header.stamp, self.odom.pose.pose)
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if stamp == self._last_js_stamp:
             return
-        q = self._joint_positions(js)
+        q = self._joint_positions(names, positions)
         if q is None:
             return
         self._last_js_stamp = stamp
-        fresh = self.odom is not None and time.monotonic() - self.odom_received <= self.p["odom_timeout_s"]
         out, first = self.tf_legs, 0
-        if fresh and self._set_base(self.tf_full, self.odom):
+        if base is not None and self._set_base(self.tf_full, *base):
             out, first = self.tf_full, 1
-            self.yaw = _yaw(self.odom.pose.pose.orientation)
+            self.yaw = _yaw(base[1].orientation)
         for k, pose in enumerate(self.tree.movable_poses(q)):
             if not out.set(first + k, stamp[0], stamp[1], pose):
                 self.stats["non_finite"] += 1
@@ -150,11 +166,10 @@ class StatePublisher:
         self.pub_tf.publish(out.data())
         self.stats["tf"] += 1
 
-    def _set_base(self, tf: TfCdr, odom) -> bool:
-        pose = odom.pose.pose
+    def _set_base(self, tf: TfCdr, stamp, pose) -> bool:
         p, o = pose.position, pose.orientation
         norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
-        if not norm > 1e-6 or not tf.set(0, odom.header.stamp.sec, odom.header.stamp.nanosec,
+        if not norm > 1e-6 or not tf.set(0, stamp.sec, stamp.nanosec,
                                          (p.x, p.y, p.z, o.x / norm, o.y / norm, o.z / norm, o.w / norm)):
             self.stats["non_finite"] += 1
             return False
