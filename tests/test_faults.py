@@ -39,3 +39,30 @@ def test_a_dead_planner_while_walking_ends_in_standing(ros_domain, tmp_path):
     """15.10: the planner killed while walking used to mean FAULT, damping and a fall 0.58 s later."""
     out = _ok(chaos.planner_dies(log_dir=tmp_path))
     assert out.time_to_safe_s is not None and out.time_to_safe_s < 0.5
+
+
+def test_a_lockstep_result_does_not_depend_on_the_machines_load(ros_domain, tmp_path):
+    """Issue 22 (time): the lockstep graph standing, once alone and once beside a CPU hog: the same robot, to
+    the last bit, at every sample both runs recorded (bruce-control runs the in-process runner's tick)."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from bruce_bringup.scenario import Scenario, run_graph
+
+    sc = Scenario(duration=2.0, walk_at=None)
+    runs = []
+    for hog in (False, True):
+        proc = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if hog else None
+        try:
+            runs.append(run_graph(sc, log_dir=tmp_path / f"hog{int(hog)}"))
+        finally:
+            if proc is not None:
+                proc.kill()
+    a, b = runs
+    index = {round(t, 6): i for i, t in enumerate(a.t)}
+    common = [(index[round(t, 6)], j) for j, t in enumerate(b.t) if round(t, 6) in index]
+    assert len(common) > 0.6 * 2.0 * 100, (len(a.t), len(b.t))  # most of the 100 Hz samples of both runs
+    for i, j in common:
+        assert np.array_equal(a.base[i], b.base[j]) and np.array_equal(a.dcm[i], b.dcm[j])

@@ -40,6 +40,7 @@ class ControlContainer:
         self.wbc = WbcNode(state_topic=False)
         self._walking = modes.WALKING
         self.est.on_estimate = self.on_estimate
+        self.est.on_repeat = self.wbc.republish
         self.nodes = [self.est.node, self.planner.node, self.wbc.node]
 
     def on_estimate(self, est, stamp) -> None:

@@ -311,7 +311,8 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
                 raise RuntimeError(f"node(s) {launcher.dead()} exited before the scenario started")
             if time.monotonic() - t_wall > wall_timeout:
                 raise TimeoutError("the graph did not come up")
-            if resumed is None and state["wbc"] is not None and state["gt"] and step_cli.service_is_ready():
+            heard = state["wbc"] is not None and state["gt"] and state["com"]  # (the estimate comes once time runs)
+            if resumed is None and heard and step_cli.service_is_ready():
                 resumed = step_cli.call_async(StepSim.Request(pause=False))
         while True:
             rclpy.spin_once(node, timeout_sec=0.01)

@@ -79,6 +79,7 @@ class ComplementaryEstimator:
         self._pts = {side: np.zeros((3, 3)) for side in SIDES}
         self._pts_vel = {side: np.zeros((3, 3)) for side in SIDES}
         self.rejected_samples = 0
+        self.repeated_samples = 0  # samples with the previous sample's stamp, skipped
         self.reset()
 
     def reset(self, base_pos=None, base_rot=None) -> None:
@@ -104,6 +105,9 @@ class ComplementaryEstimator:
         """Process one synchronized sample; returns the (possibly unchanged) estimate."""
         if not self._sample_ok(s):
             self.rejected_samples += 1
+            return self.state
+        if s.time == self._last_time:  # the same instant again (a paused sim republishing): nothing new
+            self.repeated_samples += 1
             return self.state
         st = self.state
         dt = 0.0 if self._last_time is None else s.time - self._last_time

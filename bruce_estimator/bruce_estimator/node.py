@@ -75,6 +75,7 @@ class EstimatorNode:
         self._names = None
         self.DiagnosticArray = DiagnosticArray
         self.on_estimate = None  # a container's in-process consumer: called with each estimate, first
+        self.on_repeat = None  # ... and when a sample repeats the last instant (nothing new to estimate)
         self.publish_gate = RateGate(self.p["composed_state_rate_hz"]) if composed else None
 
     def _fallback(self, kind: str, data: bytes):
@@ -137,10 +138,18 @@ class EstimatorNode:
             self.log.warning("joint_states with missing positions or velocities: ignored", throttle_duration_sec=1.0)
             return
         sample = EstimatorSample(stamp_seconds(stamp), q, dq, self.gyro, self.accel, self.contacts)
-        rejected = self.core.rejected_samples
+        rejected, repeated = self.core.rejected_samples, self.core.repeated_samples
         est = self.core.update(sample)
         if self.core.rejected_samples != rejected:
             self.log.warning("rejected a sample with NaN/inf", throttle_duration_sec=1.0)
+            return
+        if self.core.repeated_samples != repeated:
+            # the robot's time has not moved (a paused sim): the in-process controller gets one estimate per
+            # instant (no repeated ticks); subscribers get it again (one that matched late still gets a state)
+            if self.on_estimate is None:
+                self._publish(est, stamp)
+            elif self.on_repeat is not None:
+                self.on_repeat()
             return
         self.last_input_time = sample.time
         self.tick_us.append((time.perf_counter() - t0) * 1e6)

@@ -103,6 +103,12 @@ class WbcNode:
             self.log.info(f"mode {modes.NAMES[mode_before]} -> {modes.NAMES[out.mode]}: {out.reason}")
             self._publish_status()
 
+    def republish(self) -> None:
+        """The last command again, unchanged (the robot's time has not moved: a subscriber that matched late, e.g.
+        a sim waiting for its first command, still gets it; nothing is recomputed)."""
+        if self.last_stamp is not None and self.commands:
+            self.pub_cmd.publish(self.cmd)
+
     def _publish_command(self, cmd, stamp) -> None:
         c = self.cmd
         c.header.stamp = stamp
