@@ -227,7 +227,7 @@ def graph(tmp_path_factory):
     from bruce_bringup.graph import GraphOptions, graph_specs
     from bruce_bringup.launcher import Launcher
 
-    domain = next(conftest._domains) % 200 + 1
+    domain = next(conftest._domains) % conftest.DOMAIN_RANGE + 1  # as the ros_domain fixture picks them
     port = _free_port()
     tmp = tmp_path_factory.mktemp("viz_graph")
     bag = tmp / "bag"
