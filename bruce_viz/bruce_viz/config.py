@@ -4,6 +4,7 @@ from bruce_description.params import Param
 
 STATE_PUBLISHER_NODE = "bruce_state_publisher"
 BRIDGE_NODE = "bruce_foxglove"
+NODE_NAME = STATE_PUBLISHER_NODE  # scripts/gen_params_yaml.py's convention (params/state_publisher.yaml)
 
 STATE_PUBLISHER_PARAMS = (
     Param("source", "str", "joint_states", "where the pose comes from: 'joint_states' (the leg joints from "
