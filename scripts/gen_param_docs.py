@@ -15,6 +15,7 @@ from bruce_planner.config import NODE_NAME as PLANNER_NODE
 from bruce_planner.config import PLANNER_PARAMS
 from bruce_sim.config import NODE_NAME as SIM_NODE
 from bruce_sim.config import SIM_PARAMS
+from bruce_viz.config import BRIDGE_NODE, BRIDGE_PARAMS, STATE_PUBLISHER_NODE, STATE_PUBLISHER_PARAMS
 from bruce_wbc.config import NODE_NAME as WBC_NODE
 from bruce_wbc.config import WBC_PARAMS
 
@@ -23,7 +24,9 @@ NODES = [(SIM_NODE, "params/sim.yaml", SIM_PARAMS), (ESTIMATOR_NODE, "params/est
          (PLANNER_NODE, "params/planner.yaml", PLANNER_PARAMS), (WBC_NODE, "params/wbc.yaml", WBC_PARAMS),
          (DRIVER_NODE, "params/bear_driver.yaml", DRIVER_PARAMS),
          (SENSOR_NODE_NAME, "params/sensor_board.yaml", SENSOR_PARAMS),
-         (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS)]
+         (HOLD_NODE, "params/hold.yaml", HOLD_PARAMS),
+         (STATE_PUBLISHER_NODE, "params/state_publisher.yaml", STATE_PUBLISHER_PARAMS),
+         (BRIDGE_NODE, "(no file: command-line options or -p)", BRIDGE_PARAMS)]
 
 
 def render() -> str:

@@ -14,7 +14,8 @@ PARAMS = Path(__file__).resolve().parents[1] / "params"
 SCHEMAS = {"sim": ("bruce_sim.config", "SIM_PARAMS"), "estimator": ("bruce_estimator.config", "ESTIMATOR_PARAMS"),
            "planner": ("bruce_planner.config", "PLANNER_PARAMS"), "wbc": ("bruce_wbc.config", "WBC_PARAMS"),
            "bear_driver": ("bruce_bear_driver.config", "DRIVER_PARAMS"),
-           "sensor_board": ("bruce_bear_driver.config", "SENSOR_PARAMS")}
+           "sensor_board": ("bruce_bear_driver.config", "SENSOR_PARAMS"),
+           "state_publisher": ("bruce_viz.config", "STATE_PUBLISHER_PARAMS")}
 
 
 def fmt(v) -> str:

@@ -13,6 +13,7 @@ from bruce_planner.config import NODE_NAME as PLANNER_NODE
 from bruce_planner.config import PLANNER_PARAMS
 from bruce_sim.config import NODE_NAME as SIM_NODE
 from bruce_sim.config import SIM_PARAMS
+from bruce_viz.config import STATE_PUBLISHER_NODE, STATE_PUBLISHER_PARAMS
 from bruce_wbc.config import NODE_NAME as WBC_NODE
 from bruce_wbc.config import WBC_PARAMS
 
@@ -21,7 +22,8 @@ from .conftest import PARAMS
 SCHEMAS = [(SIM_NODE, SIM_PARAMS, "sim.yaml"), (HOLD_NODE, HOLD_PARAMS, "hold.yaml"),
            (ESTIMATOR_NODE, ESTIMATOR_PARAMS, "estimator.yaml"), (PLANNER_NODE, PLANNER_PARAMS, "planner.yaml"),
            (WBC_NODE, WBC_PARAMS, "wbc.yaml"), (DRIVER_NODE, DRIVER_PARAMS, "bear_driver.yaml"),
-           (SENSOR_NODE_NAME, SENSOR_PARAMS, "sensor_board.yaml")]
+           (SENSOR_NODE_NAME, SENSOR_PARAMS, "sensor_board.yaml"),
+           (STATE_PUBLISHER_NODE, STATE_PUBLISHER_PARAMS, "state_publisher.yaml")]
 
 
 @pytest.mark.parametrize("node,schema,fname", SCHEMAS)

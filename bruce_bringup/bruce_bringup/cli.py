@@ -41,7 +41,10 @@ def _graph_options(args, lockstep: bool, profile: str = "sim"):
     return GraphOptions(profile=profile, params=args.params, lockstep=lockstep, hold=getattr(args, "hold", False),
                         record=getattr(args, "record", None), namespace=getattr(args, "namespace", None),
                         remap=list(getattr(args, "remap", None) or []), viewer=getattr(args, "viewer", False),
-                        fake_dir=getattr(args, "fake_dir", None), compose=not getattr(args, "no_compose", False))
+                        fake_dir=getattr(args, "fake_dir", None), compose=not getattr(args, "no_compose", False),
+                        foxglove=getattr(args, "foxglove", False),
+                        foxglove_host=getattr(args, "foxglove_host", "127.0.0.1"),
+                        foxglove_port=getattr(args, "foxglove_port", 8765))
 
 
 def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
@@ -374,6 +377,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="parameters directory (as the global --params)")
     launch.add_argument("--viewer", action="store_true")
     launch.add_argument("--hold", action="store_true", help="joint-PD stand hold instead of the WBC")
+    launch.add_argument("--foxglove", action="store_true",
+                        help="also start bruce-foxglove: the graph's topics on a Foxglove WebSocket")
+    launch.add_argument("--foxglove-port", type=int, default=8765, help="the Foxglove bridge's port (default 8765)")
+    launch.add_argument("--foxglove-host", default="127.0.0.1",
+                        help="the Foxglove bridge's bind address (default 127.0.0.1; 0.0.0.0 opens it to the network)")
     launch.add_argument("--no-compose", action="store_true",
                         help="estimator and WBC as separate processes (default: one process, bruce-control)")
     launch.add_argument("--log-dir", type=Path, default=None)
