@@ -1,4 +1,6 @@
-"""`bruce bench estimator`: core update time per sample, and node throughput at 1 kHz input."""
+"""`bruce bench estimator`: the core's update time per sample (in-process, recorded sim samples), and the node on
+the real-time sim at the control rate: estimates per simulated second and its update time as it runs, the
+message read included (from its /diagnostics)."""
 
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ from bruce_description.params import load_node_params
 
 from .bench_sim import percentiles
 from .launcher import Launcher, node_spec
+
+TARGET_P99_US = 100.0  # issue 14: the estimator update, the message conversion included
 
 
 def bench_core(seconds: float, params_dir=None) -> dict:
@@ -41,7 +45,7 @@ def bench_core(seconds: float, params_dir=None) -> dict:
         t0 = clock()
         est.update(s)
         us[i] = (clock() - t0) * 1e6
-    return {"samples": len(samples), "update_us": percentiles(us), "target_p99_us": 150.0}
+    return {"samples": len(samples), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US}
 
 
 def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dict:
@@ -72,9 +76,12 @@ def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dic
         s1 = mon.last["/robot_state"].header.stamp
         sim_dt = (s1.sec - s0.sec) + (s1.nanosec - s0.nanosec) * 1e-9
         est_diag = mon.diagnostics_values("bruce_estimator")
+        rate = load_node_params("bruce_sim", __import__("bruce_sim.config", fromlist=["SIM_PARAMS"]).SIM_PARAMS,
+                                Path(params_dir) / "sim.yaml" if params_dir else None)["control_rate_hz"]
         return {"wall_seconds": t1 - t0, "estimates_received": c1 - c0,
                 "received_rate_hz": (c1 - c0) / (t1 - t0), "estimates_per_sim_second": (c1 - c0) / max(sim_dt, 1e-9),
-                "input_rate_hz": 1000.0, "estimator_diagnostics": est_diag}
+                "input_rate_hz": rate, "update_us_p50": float(est_diag.get("update_us_p50", "nan")),
+                "update_us_p99": float(est_diag.get("update_us_p99", "nan")), "estimator_diagnostics": est_diag}
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -85,11 +92,12 @@ def run(out: Path, seconds: float = 10.0, params_dir=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     print(f"[bench estimator] core update time on {seconds:.0f} s of recorded sim samples ...", flush=True)
     core = bench_core(seconds, params_dir)
-    print(f"[bench estimator] node on the real-time sim (1 kHz input), {seconds:.0f} s ...", flush=True)
+    print(f"[bench estimator] node on the real-time sim (control-rate input), {seconds:.0f} s ...", flush=True)
     node = bench_node(seconds, params_dir)
     res = {"core": core, "node": node}
     (out / "estimator.json").write_text(json.dumps(res, indent=2))
-    print(f"bench estimator: update p50 {core['update_us']['p50']:.0f} us, p99 {core['update_us']['p99']:.0f} us "
-          f"(target p99 < 150 us); node {node['estimates_per_sim_second']:.0f} estimates per sim second at 1 kHz "
-          f"input -> {out / 'estimator.json'}")
+    print(f"bench estimator: core update p50 {core['update_us']['p50']:.0f} / p99 {core['update_us']['p99']:.0f} us "
+          f"(in-process); node update with the message read p50 {node['update_us_p50']:.0f} / p99 "
+          f"{node['update_us_p99']:.0f} us (target p99 < {TARGET_P99_US:.0f}); {node['estimates_per_sim_second']:.0f} "
+          f"estimates per sim second at {node['input_rate_hz']:.0f} Hz input -> {out / 'estimator.json'}")
     return res

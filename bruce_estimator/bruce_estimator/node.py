@@ -100,12 +100,13 @@ class EstimatorNode:
         self.have_contacts = True
 
     def _on_joints_raw(self, data: bytes) -> None:
+        t0 = time.perf_counter()  # the update's time includes reading the message
         try:
             sec, nsec, _mode, names, (pos, vel, _eff) = self._js_reader.read(data)
         except cdr.CdrError:
             self._on_joints(self._fallback("joints", data))
             return
-        self._joints(self._Time(sec=sec, nanosec=nsec), names, pos, vel)
+        self._joints(self._Time(sec=sec, nanosec=nsec), names, pos, vel, t0)
 
     def _on_imu(self, msg) -> None:
         g, a = msg.angular_velocity, msg.linear_acceleration
@@ -119,12 +120,11 @@ class EstimatorNode:
         self.have_contacts = True
 
     def _on_joints(self, msg) -> None:
-        self._joints(msg.header.stamp, msg.name, msg.position, msg.velocity)
+        self._joints(msg.header.stamp, msg.name, msg.position, msg.velocity, time.perf_counter())
 
-    def _joints(self, stamp, names, position, velocity) -> None:
+    def _joints(self, stamp, names, position, velocity, t0: float) -> None:
         if not (self.have_imu and self.have_contacts):
             return
-        t0 = time.perf_counter()
         if names is not self._names:
             try:
                 self._index = np.array([list(names).index(j) for j in desc.JOINT_NAMES])
