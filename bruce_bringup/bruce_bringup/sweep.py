@@ -9,7 +9,7 @@ sweep, stops the local workers (a busy worker gets ABORT_GRACE_S, then it is kil
 process behind.
 
 Engine: Dask distributed, chosen over Ray by measurement on this 2-core machine (Python 3.11, the
-whole stack installed; median of three runs, 2 workers, dashboards off):
+whole stack installed; three runs of each, 2 workers, dashboards off; /tmp/engbench-style scripts):
 
   =============================================  ======================  =============================
                                                  dask 2026.11.0          ray 2.61.0
@@ -22,12 +22,18 @@ whole stack installed; median of three runs, 2 workers, dashboards off):
   one task's round trip (submit, wait)           11-12 ms                2.3-3.2 ms
   Ctrl-C on the driver, tasks busy               no process left, 4.2 s  no process left, 2.3-2.7 s
   driver killed (SIGKILL)                        workers gone at once    2 agents still alive at 15 s
-  installed size                                 70 MB (pure Python)     310 MB (ray[client], for ray://)
+  installed size                                 70 MB                   310 MB (ray[client], for ray://)
   =============================================  ======================  =============================
 
 A task here is a bisection cell or a scenario (1-10 s of wall time), so either engine's overhead is
 below 0.1 % of a cell; start-up, memory and process count decide, on a machine shared with other
-benchmarks. This layer stops a busy local worker in about ABORT_GRACE_S (not Dask's 4 s) on Ctrl-C.
+benchmarks. Ray's lower per-task overhead would matter only for millisecond tasks.
+
+This layer (``bruce sweep --overhead``, 2 local workers): start-up 1.2-1.4 s, then WARM_UP 1.0-1.2 s
+per worker (in parallel); 2.9 ms per task in flight, 12-21 ms for one round trip; shutdown 0.4-1.0 s;
+Ctrl-C with both workers busy: every process gone in 1.0-1.3 s. A 2 x 2 push grid, 3 bisection steps
+(8 tasks, 12 walks and 4 LIPM bounds): 24.8 / 28.5 s with 1 worker, 13.8 / 14.2 s with 2 (1.8x /
+2.0x; quiet machine), identical results in every run (also under load, where 2 workers gained 1.3x).
 
 Local by default: ``Engine(workers=N)`` starts a scheduler in this process and N single-threaded
 worker processes on 127.0.0.1 (default: the cores this process may use); nothing to install or start.
@@ -355,8 +361,11 @@ class Engine:
                 r = Result(index=i, params=t.params, label=t.label)
                 if fut.status == "finished":
                     _ok, r.value, r.error, r.traceback, r.wall_s, r.cpu_s, r.worker_pid = fut.result()
-                else:  # the engine's failure (the worker died: KilledWorker), not the cell's
-                    exc = fut.exception()
+                else:  # the engine's failure (the worker died: KilledWorker; cancelled), not the cell's
+                    try:
+                        exc = fut.exception()
+                    except Exception as cancelled:  # noqa: BLE001 - a cancelled future raises here
+                        exc = cancelled
                     r.error = f"{type(exc).__name__}: {exc}"
                 results[i] = r
                 done += 1
