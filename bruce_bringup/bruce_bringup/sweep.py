@@ -9,7 +9,8 @@ sweep, stops the local workers (a busy worker gets ABORT_GRACE_S, then it is kil
 process behind.
 
 Engine: Dask distributed, chosen over Ray by measurement on this 2-core machine (Python 3.11, the
-whole stack installed; three runs of each, 2 workers, dashboards off; /tmp/engbench-style scripts):
+whole stack importable; three runs of each: ``ray.init(num_cpus=2, include_dashboard=False)`` against
+``LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None)``):
 
   =============================================  ======================  =============================
                                                  dask 2026.11.0          ray 2.61.0
