@@ -34,3 +34,25 @@ def test_a_scenario_with_a_negative_command_runs(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["scenario"]["commands"] == [[0.0, -0.1, 0.0, 0.0]]
+
+
+def test_sweep_options_reach_the_sweeps(monkeypatch):
+    """bruce bench robustness / bruce calibrate hand --workers/--address/--parts to the sweep layer."""
+    from bruce_bringup import bench_robustness, calibrate, cli
+
+    seen = {}
+    monkeypatch.setattr(bench_robustness, "run", lambda out, **kw: seen.setdefault("bench", kw))
+    monkeypatch.setattr(calibrate, "run", lambda out, **kw: seen.setdefault("calibrate", kw))
+    assert cli.main(["bench", "robustness", "--out", "x", "--workers", "1", "--parts", "pushes,mass"]) == 0
+    assert seen["bench"]["workers"] == 1 and seen["bench"]["address"] is None
+    assert seen["bench"]["parts"] == ("pushes", "mass")
+    assert cli.main(["calibrate", "--address", "tcp://127.0.0.1:8786"]) == 0
+    assert seen["calibrate"] == {"workers": None, "address": "tcp://127.0.0.1:8786"}
+    with pytest.raises(SystemExit):  # one or the other
+        build_parser().parse_args(["calibrate", "--workers", "2", "--address", "tcp://127.0.0.1:8786"])
+
+
+def test_bruce_sweep_is_a_command():
+    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "sweep", "--help"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "--workers" in out.stdout and "--address" in out.stdout, out.stderr

@@ -6,6 +6,7 @@
   bruce plot BAG --out P  the Fig. 4-style plot from a bag
   bruce teleop            keyboard teleoperation on /cmd_vel; bruce status: live view of the graph
   bruce calibrate         measure the planner's velocity calibration (vel_scale, vel_offset)
+  bruce sweep FILE.yaml   many in-process scenarios fanned out on local workers or a Dask cluster
   bruce sysid run|fit     system identification (excitation, hung-robot data, eq. 1) -> DIR/sysid.json
   bruce launch sim|hw|fake-hw   start the graph (sim, estimator, controller) until Ctrl-C
   bruce bench sim         sim benchmarks -> DIR/sim.json
@@ -261,7 +262,9 @@ BENCHES = {
     "perf": ("bench_perf", lambda m, a, out: m.run(out, seconds=min(a.seconds, 600.0), params_dir=a.params,
                                                    rates=a.rates)),
     "robustness": ("bench_robustness", lambda m, a, out: m.run(out, directions=a.directions, iters=a.iters,
-                                                               phases=tuple(float(x) for x in a.phases.split(",")))),
+                                                               phases=tuple(float(x) for x in a.phases.split(",")),
+                                                               workers=a.workers, address=a.address,
+                                                               parts=tuple(a.parts.split(",")))),
     "bus": ("bench_bus", lambda m, a, out: m.run(out, seconds=min(a.seconds, 60.0), params_dir=a.params)),
 }
 
@@ -303,8 +306,15 @@ def cmd_sysid(args) -> int:
 def cmd_calibrate(args) -> int:
     from . import calibrate
 
-    calibrate.run(args.out)
+    calibrate.run(args.out, workers=args.workers, address=args.address)
     return 0
+
+
+def _sweep_options(p) -> None:
+    """Where a sweep's cells run (bruce_bringup.sweep): N local workers, or a running Dask cluster."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="local sweep workers (default: the usable cores)")
+    g.add_argument("--address", default=None, help="a Dask scheduler (tcp://host:8786) to run the cells on")
 
 
 def cmd_plot(args) -> int:
@@ -391,6 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 ("play", "recorder:play_main", "replay a bag at its recorded timing"),
                                 ("bag", "recorder:bag_main", "bag tools: bruce bag reindex BAG (a killed recording)"),
                                 ("chaos", "chaos:main", "faults and bad input injected into the graph: a table"),
+                                ("sweep", "sweep:sweep_main", "in-process scenarios from a YAML grid on a task engine"),
                                 ("teleop", "teleop:main", "keyboard teleoperation on /cmd_vel"),
                                 ("status", "status:main", "one-screen live view of the graph")):
         sp = sub.add_parser(name, help=help_, add_help=False)
@@ -416,6 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cal = sub.add_parser("calibrate", help="measure the planner's velocity calibration (in-process)")
     cal.add_argument("--out", type=Path, default=None)
+    _sweep_options(cal)
     cal.set_defaults(func=cmd_calibrate)
 
     plot = sub.add_parser("plot", help="the Fig. 4-style plot from a bag")
@@ -429,6 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--directions", type=int, default=8, help="robustness: push directions")
     bench.add_argument("--phases", default="0.0,0.2,0.4,0.6,0.8", help="robustness: gait phases (fractions of T_nom)")
     bench.add_argument("--iters", type=int, default=5, help="robustness: bisection iterations")
+    bench.add_argument("--parts", default="pushes,slats,speeds,mass", help="robustness: which parts to run")
+    _sweep_options(bench)
     bench.add_argument("--out", type=Path, required=True)
     bench.add_argument("--seconds", type=float, default=20.0)
     bench.set_defaults(func=cmd_bench)
@@ -436,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "bag": "recorder:bag_main",
-             "chaos": "chaos:main",
+             "chaos": "chaos:main", "sweep": "sweep:sweep_main",
              "teleop": "teleop:main",
              "status": "status:main"}
 
