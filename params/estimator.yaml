@@ -6,6 +6,8 @@ bruce_estimator:
     model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     orientation_gain: 0.5  # accelerometer correction of the attitude [1/s] (time constant of the tilt convergence = 1/gain)
     gyro_bias_gain: 0.05  # integral gain of the gyro-bias estimate [1/s^2]
+    gyro_bias_still_rate: 0.2  # the gyro bias is learnt only while the robot stands still: both feet in contact, |gyro| below this [rad/s] ...
+    gyro_bias_still_accel: 0.5  # ... and |f| within this of g [m/s^2]
     accel_compensation_tc: 0.0  # the attitude correction uses the specific force minus the base acceleration from the leg kinematics, low-passed with this time constant; 0 = off (f taken as gravity) [s]
     accel_gate: 3.0  # skip the attitude correction when |f| differs from g by more than this [m/s^2]
     init_samples: 50  # samples of specific force averaged for the initial attitude

@@ -285,6 +285,24 @@ def test_the_gyro_bias_integral_learns_a_constant_roll_rate_bias():
     assert errs[0.2] < 0.01 * errs[0.0]
 
 
+def test_the_gyro_bias_is_learnt_only_while_standing_still():
+    """Single stance, a moving robot or a specific force far from g: the accelerometer is no clean gravity
+    reference and the bias integral is frozen; on both feet at rest it learns."""
+    bias = np.array([0.02, 0.0, 0.0])
+    one_foot = np.array([True, True, False, False])
+    cases = {"both feet, at rest": ({}, True), "one foot": ({"contacts": one_foot}, False),
+             "turning": ({"gyro": bias + np.array([0.0, 0.0, 0.5])}, False),
+             "accelerating": ({"accel": G + np.array([0.0, 0.0, 1.0])}, False)}
+    for name, (kw, learns) in cases.items():
+        est = make_est(gyro_bias_gain=0.2, accel_gate=20.0)
+        est.reset(base_rot=np.eye(3))
+        kw = {"gyro": bias, **kw}
+        for i in range(1, 5001):
+            est.update(sample(i * 0.001, **kw))
+        assert (abs(est.gyro_bias[0]) > 1e-3) == learns, (name, est.gyro_bias)
+        assert (est.bias_learning_samples > 0) == learns, name
+
+
 def test_the_accelerometer_gate_skips_the_correction_while_the_body_accelerates_hard():
     """|f| far from g (a hard touchdown, a push): the tilt is not pulled towards the wrong 'up'."""
     tilted = pin.rpy.rpyToMatrix(0.2, 0.0, 0.0)

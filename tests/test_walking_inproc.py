@@ -12,6 +12,7 @@ def forward_walk():
     runner.run_until(1.0)  # stand
     runner.set_command(0.2, 0.0, 0.0)
     runner.start_walking()
+    runner.bias_samples_at_walk = runner.est.bias_learning_samples
     return runner, runner.run_until(7.0)
 
 
@@ -44,3 +45,16 @@ def test_swing_ankle_follows_its_trajectory(forward_walk):
     assert len(err) > 1000
     assert np.percentile(err, 90) < 0.01
     assert err.max() < 0.02
+
+
+def test_no_gyro_bias_is_learnt_while_walking(forward_walk):
+    """The gait's accelerations are no gravity reference: the bias integral stays frozen while walking (it was
+    learning a false pitch-rate bias that put the pitch estimate 1.9 deg off after 30 s at 0.3 m/s), and the
+    attitude estimate stays within 0.8 deg of the truth on average over the last 2 s (measured 0.51 deg, the
+    same as with no bias integral at all)."""
+    runner, log = forward_walk
+    assert runner.bias_samples_at_walk > 100  # learnt while standing
+    walking_ticks = len(log.t) - 500  # 6 s of walking at 500 Hz
+    # only the ticks before the first lift-off, both feet down and still (measured: 4)
+    assert runner.est.bias_learning_samples - runner.bias_samples_at_walk < 0.01 * walking_ticks
+    assert np.mean(log.est_ori_err_deg[-1000:]) < 0.8

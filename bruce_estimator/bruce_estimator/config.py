@@ -11,6 +11,9 @@ ESTIMATOR_PARAMS = (
     Param("orientation_gain", "float", 0.5, "accelerometer correction of the attitude [1/s] "
           "(time constant of the tilt convergence = 1/gain)", min=0.0, max=100.0),
     Param("gyro_bias_gain", "float", 0.05, "integral gain of the gyro-bias estimate [1/s^2]", min=0.0, max=10.0),
+    Param("gyro_bias_still_rate", "float", 0.2, "the gyro bias is learnt only while the robot stands still: both "
+          "feet in contact, |gyro| below this [rad/s] ...", min=0.0, max=10.0),
+    Param("gyro_bias_still_accel", "float", 0.5, "... and |f| within this of g [m/s^2]", min=0.0, max=10.0),
     Param("accel_compensation_tc", "float", 0.0, "the attitude correction uses the specific force minus the "
           "base acceleration from the leg kinematics, low-passed with this time constant; 0 = off (f taken as "
           "gravity) [s]", min=0.0, max=1.0),

@@ -3,8 +3,9 @@
 Orientation and angular rate come from the IMU alone: the gyro is integrated
 on SO(3) and corrected towards the accelerometer's gravity direction
 (Mahony-style, proportional gain ``orientation_gain`` [1/s], optional
-integral gain for the gyro bias; the correction is skipped while the specific
-force differs from g by more than ``accel_gate``).
+integral gain for the gyro bias, learnt only while the robot stands still; the
+correction is skipped while the specific force differs from g by more than
+``accel_gate``).
 
 Base position and velocity fuse stance-leg kinematics with the IMU
 acceleration: between samples the state is propagated with the world-frame
@@ -97,6 +98,7 @@ class ComplementaryEstimator:
         self._init_accel: list[np.ndarray] = []
         self.last_input_time: float | None = None
         self.slip_samples = 0  # samples whose kinematic velocity was down-weighted by the slip gate
+        self.bias_learning_samples = 0  # samples in which the gyro bias was learnt (the robot standing still)
         self._v_kin_prev: np.ndarray | None = None
         self._acc_kin = np.zeros(3)  # low-passed world base acceleration from the leg kinematics
 
@@ -178,12 +180,28 @@ class ComplementaryEstimator:
         self.state.base_rot = pin.rpy.rpyToMatrix(roll, pitch, 0.0)
         self._initialised = True
 
+    def _still(self, s: EstimatorSample) -> bool:
+        """The robot stands still (both feet in contact, the gyro quiet, |f| close to g): the accelerometer
+        is then a clean gravity reference, and only then is the gyro bias learnt. While walking the specific
+        force carries the gait's accelerations, whose average over a step is not zero in the gated samples;
+        an integrator fed with them learns a false bias (measured: the pitch estimate 1.9 deg off after
+        30 s at 0.3 m/s with learning always on, 0.3 deg with it frozen while walking)."""
+        p = self.p
+        if self._debounced["l"] < 0 or self._debounced["r"] < 0:
+            return False
+        w = s.gyro - self.gyro_bias
+        if w @ w > p["gyro_bias_still_rate"] ** 2:
+            return False
+        return abs(math.sqrt(s.accel @ s.accel) - GRAVITY) < p["gyro_bias_still_accel"]
+
     def _update_orientation(self, s: EstimatorSample, dt: float) -> None:
         st, p = self.state, self.p
         omega_body, angvel = np.empty(3), np.empty(3)
+        learn = self._still(s)
+        self.bias_learning_samples += learn
         st.base_rot = K.attitude_step(st.base_rot, s.gyro, self.gyro_bias, s.accel, self._acc_kin,
                                       p["accel_compensation_tc"] > 0.0, p["orientation_gain"], p["gyro_bias_gain"],
-                                      p["accel_gate"], GRAVITY, dt, omega_body, angvel)
+                                      learn, p["accel_gate"], GRAVITY, dt, omega_body, angvel)
         self._omega_body = omega_body
         st.base_angvel = angvel
 

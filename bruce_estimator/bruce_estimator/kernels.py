@@ -14,11 +14,12 @@ from bruce_description.fastmath import exp3
 
 
 @njit(cache=True)
-def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, gate, g, dt, omega_body, angvel):
+def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, learn_bias, gate, g, dt, omega_body,
+                  angvel):
     """Gyro integration on SO(3) corrected towards the accelerometer's up direction (Mahony-style, with an
-    integral gyro-bias term); the correction is skipped while |f| differs from g by more than ``gate``.
-    ``compensate``: f minus the base acceleration (``acc_kin``, world frame) first. Returns the new R;
-    writes omega_body (bias removed) and angvel (world) in place, and the bias."""
+    integral gyro-bias term, updated only when ``learn_bias``); the correction is skipped while |f| differs
+    from g by more than ``gate``. ``compensate``: f minus the base acceleration (``acc_kin``, world frame)
+    first. Returns the new R; writes omega_body (bias removed) and angvel (world) in place, and the bias."""
     for i in range(3):
         omega_body[i] = gyro[i] - bias[i]
     fx, fy, fz = accel[0], accel[1], accel[2]
@@ -33,7 +34,7 @@ def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, ga
         px, py, pz = R[2, 0], R[2, 1], R[2, 2]  # predicted up = R^T e_z
         ex, ey, ez = my * pz - mz * py, mz * px - mx * pz, mx * py - my * px
         cx, cy, cz = gain * ex, gain * ey, gain * ez
-        if bias_gain > 0.0 and dt > 0.0:
+        if learn_bias and bias_gain > 0.0 and dt > 0.0:
             bias[0] -= bias_gain * ex * dt
             bias[1] -= bias_gain * ey * dt
             bias[2] -= bias_gain * ez * dt
@@ -129,7 +130,7 @@ def foot_points(R, pos, vel6, offsets, pts, vel):
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module."""
     R, z3 = np.eye(3), np.zeros(3)
-    attitude_step(R, z3, z3.copy(), np.array([0.0, 0.0, 9.81]), z3, False, 0.5, 0.05, 3.0, 9.81, 0.002, z3.copy(),
+    attitude_step(R, z3, z3.copy(), np.array([0.0, 0.0, 9.81]), z3, False, 0.5, 0.05, True, 3.0, 9.81, 0.002, z3.copy(),
                   z3.copy())
     propagate(z3.copy(), z3.copy(), R, z3, 9.81, 0.002)
     kinematic_correction(z3.copy(), z3.copy(), R, z3, z3, z3, z3, 0.002, 10.0, 20.0, 0.15, z3.copy())
