@@ -81,7 +81,26 @@ class ComplementaryEstimator:
         self._pts_vel = {side: np.zeros((3, 3)) for side in SIDES}
         self.rejected_samples = 0
         self.repeated_samples = 0  # samples with the previous sample's stamp, skipped
+        self.warm_up()
         self.reset()
+
+    def warm_up(self) -> None:
+        """Two updates on the stand pose, once with writable and once with read-only input arrays (the node's
+        CDR reader hands out read-only views of the message), so that every compiled kernel is loaded now -
+        or compiled, if the on-disk cache is stale - with the argument types of the real samples, not at
+        the first sample. A cold cache costs seconds, during which a running robot gets no estimate
+        (measured: the real-time graph's first run after a kernel change fell while the estimator compiled
+        the read-only variants). Leaves no state behind."""
+        q = self.robot.stand_joint_positions
+        for writable in (True, False):
+            self.reset(base_rot=np.eye(3))
+            for i in range(2):
+                arrays = [np.array(a, dtype=float) for a in (q, np.zeros(desc.N_JOINTS), np.zeros(3),
+                                                             (0.0, 0.0, GRAVITY))]
+                for a in arrays:
+                    a.setflags(write=writable)
+                self.update(EstimatorSample(0.002 * (i + 1), *arrays, np.ones(4, dtype=bool)))
+        self.rejected_samples = self.repeated_samples = 0
 
     def reset(self, base_pos=None, base_rot=None) -> None:
         self.state = StateEstimate()
