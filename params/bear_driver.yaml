@@ -1,7 +1,7 @@
 # bruce_bear_driver: generated from bruce_bear_driver.config.DRIVER_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_bear_driver:
   ros__parameters:
-    cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
+    cpu_affinity: [0]  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
     port: "/dev/ttyUSB0"  # serial device of the RS-485 dongle
     baud: 8000000  # bus baud rate

@@ -1,7 +1,7 @@
 # bruce_wbc: generated from bruce_wbc.config.WBC_PARAMS by scripts/gen_params_yaml.py; edit values here.
 bruce_wbc:
   ros__parameters:
-    cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
+    cpu_affinity: [1]  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
     lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
     lin_kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]

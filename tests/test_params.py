@@ -157,3 +157,26 @@ def test_parameter_docs_are_generated_from_the_schemas():
 
     res = subprocess.run([sys.executable, str(ROOT / "scripts" / "gen_param_docs.py"), "--check"], timeout=60)
     assert res.returncode == 0, "docs/parameters.md is stale: run scripts/gen_param_docs.py"
+
+
+def test_an_empty_list_default_is_declared_with_its_element_type(ros_domain):
+    """cpu_affinity defaults to [] (no pinning): declared from the bare default, rclpy took it for a byte array
+    and refused every process's `cpu_affinity: [1]` from a file (the real-time settings could not be used)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from bruce_description.params import REALTIME_PARAMS, declare_and_load
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        given = rclpy.create_node("affinity_given", context=ctx,
+                                  parameter_overrides=[Parameter("cpu_affinity", value=[0, 1])])
+        assert declare_and_load(given, REALTIME_PARAMS)["cpu_affinity"] == [0, 1]
+        bare = rclpy.create_node("affinity_default", context=ctx)
+        assert declare_and_load(bare, REALTIME_PARAMS) == {"cpu_affinity": [], "sched_fifo_priority": 0}
+        given.destroy_node()
+        bare.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -238,10 +238,11 @@ def graph(tmp_path_factory):
                                          record=bag))
         launcher = Launcher(specs, log_dir=tmp / "logs", quiet=True)
         launcher.start()
-        # a second state publisher on /robot_state (source:=robot_state), its outputs under *_rs
+        # a second state publisher on /joint_states + /odom (source:=joint_states; the graph's default is
+        # /robot_state), its outputs under *_rs
         from bruce_viz.config import STATE_PUBLISHER_PARAMS
 
-        values = {q.name: q.default for q in STATE_PUBLISHER_PARAMS} | {"source": "robot_state"}
+        values = {q.name: q.default for q in STATE_PUBLISHER_PARAMS} | {"source": "joint_states"}
         (tmp / "rs.yaml").write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
         rs = conftest.NodeProcess("bruce_viz.state_publisher", tmp / "rs.yaml",
                                   "-r", "__node:=bruce_state_publisher_rs", "-r", "/tf:=/tf_rs",
@@ -331,7 +332,8 @@ def test_state_publisher_gives_the_urdf_and_a_tf_tree_rooted_at_odom(graph):
 
 
 @pytest.mark.ros
-def test_state_publisher_on_robot_state_has_the_base_only_when_the_estimate_is_valid(graph):
+def _tf_tree(topic: str, graph) -> tuple[dict, list]:
+    """Child -> parent of every frame on ``topic`` once 11 are rooted at odom, and the base heights seen."""
     import rclpy
 
     from tf2_msgs.msg import TFMessage
@@ -352,17 +354,29 @@ def test_state_publisher_on_robot_state_has_the_base_only_when_the_estimate_is_v
             child = tf.get(child)
         return False
 
-    node.create_subscription(TFMessage, "/tf_rs", on_tf, 10)
+    node.create_subscription(TFMessage, topic, on_tf, 10)
     try:
         ok = conftest.spin_until(node, lambda: len(base_z) >= 5 and sum(map(rooted_at_odom, list(tf))) >= 11,
                                  GRAPH_DEADLINE_S)
         assert ok, (tf, base_z[:5], graph["launcher"].dead())
         assert tf["base_link"] == "odom" and all(map(rooted_at_odom, tf))
-        # never the origin of an estimator still initialising: the base stands at its height
-        assert all(0.3 < z < 0.55 for z in base_z), base_z[:10]
+        return tf, base_z
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_state_publisher_on_robot_state_has_the_base_only_when_the_estimate_is_valid(graph):
+    """The default source: the estimator's /robot_state; never the origin of an estimator still initialising,
+    the base stands at its height."""
+    _tf, base_z = _tf_tree("/tf", graph)
+    assert all(0.3 < z < 0.55 for z in base_z), base_z[:10]
+
+
+def test_state_publisher_on_joint_states_gives_the_same_tree(graph):
+    """source:=joint_states, the robot_state_publisher way: the leg joints from /joint_states, the base from /odom."""
+    tf, base_z = _tf_tree("/tf_rs", graph)
+    assert len(tf) >= 11 and all(math.isfinite(z) for z in base_z)
 
 
 async def _foxglove_session(port: int, wanted: set[str], deadline: float):

@@ -2,7 +2,7 @@
 
 import math
 
-from bruce_description.params import REALTIME_PARAMS, Param
+from bruce_description.params import Param, realtime_params
 
 NODE_NAME = "bruce_bear_driver"
 SENSOR_NODE_NAME = "bruce_sensor_board"
@@ -14,7 +14,7 @@ _MOTOR_LIMITS_MIN = [-math.pi / 2, -3.0, -3.0, -3.0, -3.0] * 2
 _MOTOR_LIMITS_MAX = [math.pi / 2, 3.0, 3.0, 3.0, 3.0] * 2
 
 DRIVER_PARAMS = (
-    *REALTIME_PARAMS,
+    *realtime_params((0,)),
     Param("port", "str", "/dev/ttyUSB0", "serial device of the RS-485 dongle"),
     Param("baud", "int", 8000000, "bus baud rate", min=9600, max=12000000),
     Param("port_wait_s", "float", 10.0, "wait this long for the serial device to appear [s]", min=0.0, max=600.0),

@@ -7,9 +7,11 @@ BRIDGE_NODE = "bruce_foxglove"
 NODE_NAME = STATE_PUBLISHER_NODE  # scripts/gen_params_yaml.py's convention (params/state_publisher.yaml)
 
 STATE_PUBLISHER_PARAMS = (
-    Param("source", "str", "joint_states", "where the pose comes from: 'joint_states' (the leg joints from "
-          "/joint_states, odom -> base from /odom; the robot_state_publisher way) or 'robot_state' (both from the "
-          "estimator's /robot_state at 100 Hz, base only while valid: a fifth of the messages to receive)",
+    Param("source", "str", "robot_state", "where the pose comes from: 'robot_state' (the joints and the base from "
+          "the estimator's /robot_state at 100 Hz, base only while valid: a fifth of the messages of /joint_states "
+          "at 500 Hz, which the robot's side would otherwise also send to the viewer) or 'joint_states' (the leg "
+          "joints from /joint_states, odom -> base from /odom; the robot_state_publisher way, e.g. for a bag of "
+          "the sensors only)",
           choices=("joint_states", "robot_state")),
     Param("publish_rate_hz", "float", 50.0, "rate of /tf (the newest /joint_states and /odom, decimated on a steady "
           "timer; a new joint state is needed for a new /tf) [Hz]", min=1.0, max=200.0),

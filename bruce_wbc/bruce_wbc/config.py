@@ -1,6 +1,6 @@
 """Parameters of the WBC node (paper Table II, section V)."""
 
-from bruce_description.params import CONTROL_RATE, REACH_PARAMS, REALTIME_PARAMS, Param
+from bruce_description.params import CONTROL_RATE, REACH_PARAMS, Param, realtime_params
 
 NODE_NAME = "bruce_wbc"
 
@@ -10,7 +10,7 @@ def _v3(name, default, desc, lo=0.0, hi=1e6):
 
 
 WBC_PARAMS = (
-    *REALTIME_PARAMS,
+    *realtime_params((1,)),
     _v3("lin_w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II"),
     _v3("lin_kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
     _v3("lin_kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),
