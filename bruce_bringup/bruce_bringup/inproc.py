@@ -84,6 +84,10 @@ class InprocRunner:
         self._sole_sites = [self.sim.model.site(desc.SOLE_FRAMES[s]).id for s in "lr"]
         self._base_body = self.sim.model.body(desc.BASE_BODY).id
         self._last_step_duration = self.planner.p["t_nom"]
+        from .gaitdiag import GaitDiagnostics
+
+        core = self.controller.core
+        self.gait = GaitDiagnostics(self.planner.p["t_min"], self.planner.p["t_max"], core.contact_ids, core.data)
 
     # the objects the nodes own, under the names the tools use
     @property
@@ -148,6 +152,8 @@ class InprocRunner:
             self.log.qp_status.append(out.qp_status)
         if out.swing_err is not None:
             self.log.swing_err.append(out.swing_err)
+        if mode_before == modes.WALKING and out.mode == modes.WALKING and e.valid and out.qp_status == 1:
+            self.gait.tick(t, ctrl.plan, e, ctrl.last_forces)
         if pt.due(t):  # the replan the next tick follows (as bruce-control runs them)
             t_plan = time.perf_counter()
             pt.core.cmd.set(self.cmd_vel, t)

@@ -117,6 +117,8 @@ class Series:
     wall_s: float = 0.0
     fell: bool = False
     terrain_moved_m: float | None = None  # how far the loose boards slid, summed (inproc; None on the graph)
+    gait_steps: list = field(default_factory=list)  # per-step diagnostics against the LIPM (inproc, gaitdiag)
+    gait_summary: dict = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -170,6 +172,7 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
     s.modes = modes
     s.fell = lg.fell
     s.terrain_moved_m = runner.sim.terrain_moved()
+    s.gait_steps, s.gait_summary = runner.gait.steps, runner.gait.summary()
     s.wall_s = time.monotonic() - t_wall
     return s
 
@@ -424,6 +427,9 @@ def metrics(sc: Scenario, s: Series) -> dict:
         "est_vel_err_rms_mps": float(np.sqrt(np.mean(np.square(s.est_vel_err)))) if s.est_vel_err else None,
         "est_com_err_m_max": float(max(s.est_com_err)) if s.est_com_err else None,
         "modes": s.modes,
+        "gait": s.gait_summary or None,  # in-process only: bruce_bringup.gaitdiag
+        "t_star_at_bound_fraction": s.gait_summary.get("t_star_at_bound_fraction") if s.gait_summary else None,
+        "gait_steps": s.gait_steps or None,
         "scenario": {k: v for k, v in asdict(sc).items()},
     }
 
@@ -487,4 +493,8 @@ def run(sc: Scenario, out: Path, mode: str = "graph", params_dir: Path | None = 
     (out / "metrics.json").write_text(json.dumps(m, indent=2, default=float))
     if len(s.t) > 2:
         plot_fig4(sc, s, out / "fig4.png", title)
+    if len(s.gait_steps) > 2:
+        from .gaitdiag import plot
+
+        plot(s.gait_steps, out / "gait.png", title)
     return m

@@ -64,6 +64,7 @@ class Controller:
         self._zeros = np.zeros(n)
         self.stand_ref: WbcReference | None = None
         self.last_tau = np.zeros(n)
+        self.last_forces = np.zeros((4, 3))
         self.plan = None
         self.plan_time = -math.inf  # state time of the latest usable plan
         self.walk_start = -math.inf
@@ -162,6 +163,7 @@ class Controller:
             qp_ok = out.status == 1
             if qp_ok:
                 self.last_tau = out.tau
+                self.last_forces = out.forces  # (4, 3) toe/heel, left then right: for diagnostics
             else:
                 self.qp_failures += 1
         touchdown = self.touchdown_seen or (self.stopping and self._fallback_touchdown(s, t))
