@@ -144,3 +144,24 @@ def test_signals_during_the_shutdown_do_not_interrupt_it(launch):
     assert _wait_for(lambda: not any(_alive(p) for p in pids.values()), GONE_TIMEOUT_S), (pids, out)
     assert [name for _w, name, _s in _lines(log, "stopped")] == NODES, out
     assert "during shutdown" in out and proc.returncode == 0, out
+
+
+def test_lockstep_runs_unpinned_and_real_time_keeps_the_pinning_of_params():
+    """The CPU pinning of params/ (sim on CPU 0, bruce-control on CPU 1) is for real time; in lockstep the
+    graph overrides it with every CPU the launcher may use (pinned, the lockstep sim outran the observers)."""
+    import os
+
+    from bruce_bringup.graph import GraphOptions, graph_specs
+
+    every = f"cpu_affinity:={sorted(os.sched_getaffinity(0))}"
+    for compose in (True, False):
+        lock = {s.name: s.ros_args for s in graph_specs(GraphOptions(lockstep=True, compose=compose))}
+        real = {s.name: s.ros_args for s in graph_specs(GraphOptions(lockstep=False, compose=compose))}
+        roots = ["sim", "control"] if compose else ["sim", "wbc", "planner", "estimator"]
+        for name in roots:
+            assert every in lock[name], (name, lock[name])
+            assert not any(a.startswith("cpu_affinity") for a in real[name]), (name, real[name])
+    # a user's own value comes later on the command line, so it wins
+    spec = {s.name: s for s in graph_specs(GraphOptions(lockstep=True, sim_params={"cpu_affinity": "[1]"}))}
+    args = spec["sim"].ros_args
+    assert args.index("cpu_affinity:=[1]") > args.index(every)

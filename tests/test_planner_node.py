@@ -78,9 +78,10 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     assert int(vals["cmd_vel_rejected"]) >= 1 and vals["walking"] == "True"
     assert float(vals["cmd_target"].split(",")[0]) == pytest.approx(0.5)  # max_vx
     # Stale state: no new plans, and the status says why.
+    seen = len(status)  # a stale status before this (a loaded machine's late state) is not this one's
     feeding["on"] = False
-    assert spin_until(node, lambda: any("stale" in s.reason for s in status[-3:]), 10.0)
-    stale = next(s for s in status if "stale" in s.reason)
+    assert spin_until(node, lambda: any("stale" in s.reason for s in status[seen:]), 10.0)
+    stale = next(s for s in status[seen:] if "stale" in s.reason)
     spin_until(node, lambda: False, 0.3)
 
     def stamp(m):

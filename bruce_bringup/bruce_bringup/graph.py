@@ -14,6 +14,7 @@ Every profile also runs bruce-state-publisher (/robot_description, /tf, /tf_stat
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,7 +71,11 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
         extra += ["-r", f"__ns:=/{o.namespace.strip('/')}"]
     for r in o.remap:
         extra += ["-r", r]
-    ctrl = _params_args(o.controller_params) + extra
+    # Lockstep runs unpinned (every CPU this launcher may use): the CPU pinning of params/ is for real time.
+    # Pinned, the lockstep sim ran 1.6x real time and an observer in Python (the tests' recorder, ~0.5 ms
+    # per message) lost 25-35 % of the 100 Hz samples; the planner in its own process fell behind too.
+    unpin = _p("cpu_affinity", sorted(os.sched_getaffinity(0))) if o.lockstep and not hw else []
+    ctrl = unpin + _params_args(o.controller_params) + extra
     specs: list[NodeSpec] = _viz_specs(o, params_dir, sim_time)
     if o.hold:
         specs.append(node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=sim_time, ros_args=extra))
@@ -85,11 +90,11 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
         else:
             specs.append(node_spec("wbc", "bruce_wbc.node", params_dir, use_sim_time=sim_time, ros_args=ctrl))
             specs.append(node_spec("planner", "bruce_planner.node", params_dir, use_sim_time=sim_time,
-                                   ros_args=planner_args + extra))
+                                   ros_args=unpin + planner_args + extra))
             specs.append(node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=sim_time,
                                    ros_args=ctrl))
     if not hw:
-        sim_args = _p("time_mode", "lockstep" if o.lockstep else "realtime") + _params_args(o.sim_params)
+        sim_args = _p("time_mode", "lockstep" if o.lockstep else "realtime") + unpin + _params_args(o.sim_params)
         if o.viewer:
             sim_args += _p("viewer", True)
         specs.append(node_spec("sim", "bruce_sim.node", params_dir, ros_args=sim_args + extra))
