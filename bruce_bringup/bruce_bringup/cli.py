@@ -273,8 +273,35 @@ def cmd_bench(args) -> int:
     import importlib
 
     module, call = BENCHES[args.what]
+    t0 = time.time()
     call(importlib.import_module(f"bruce_bringup.{module}"), args, Path(args.out))
+    _write_bench_meta(Path(args.out), args.what, t0)
     return 0
+
+
+def _write_bench_meta(out: Path, what: str, t0: float) -> None:
+    """DIR/meta.json beside a bench's JSON: what was measured where (the machine, the commit, the command),
+    so docs/benchmarks.md (scripts/gen_benchmarks_md.py) names the source of every figure."""
+    import json
+    import platform
+    import subprocess
+
+    def git(*a):
+        try:
+            return subprocess.run(["git", *a], capture_output=True, text=True, timeout=10,
+                                  cwd=Path(__file__).resolve().parent).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    meta = {"bench": what, "command": " ".join(["bruce", *sys.argv[1:]]),
+            "started": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(t0)) + " UTC",
+            "wall_s": round(time.time() - t0, 1), "commit": git("rev-parse", "--short", "HEAD"),
+            "dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
+            "cpu": cpu, "cpus": os.cpu_count(), "python": platform.python_version()}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
 
 
 def _forward(target: str):
