@@ -61,3 +61,64 @@ def test_estimator_bad_parameter_is_a_startup_error(ros_domain):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert "bruce_estimator.orientation_gain" in out.stderr
+
+
+def test_the_sim_profile_pairs_a_joint_state_with_the_imu_and_switches_of_its_stamp(ros_domain):
+    """sync_inputs_by_stamp: a joint state that DDS delivers before its tick's IMU or foot switches is held until
+    they are in (else the estimate takes the previous IMU sample, and a lockstep run depends on delivery order),
+    or until the next joint state; without it (the hardware) the latest samples, at once."""
+    import rclpy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu, JointState
+
+    from bruce_description import model as desc
+    from bruce_estimator.node import EstimatorNode
+    from bruce_msgs.msg import FootContacts
+
+    def stamped(msg, k):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 0, k * 1_000_000
+        return serialize_message(msg)
+
+    def imu(k):
+        m = Imu()
+        m.angular_velocity.x = float(k)  # the sample's stamp, readable in the estimate's input
+        m.linear_acceleration.z = 9.81
+        return stamped(m, k)
+
+    def contacts(k):
+        m = FootContacts()
+        m.left_toe = m.left_heel = m.right_toe = m.right_heel = True
+        return stamped(m, k)
+
+    def joints(k):
+        m = JointState()
+        m.name = list(desc.JOINT_NAMES)
+        m.position = desc.default_model().stand_joint_positions.tolist()
+        m.velocity = [0.0] * desc.N_JOINTS
+        return stamped(m, k)
+
+    rclpy.init(args=["--ros-args", "-p", "sync_inputs_by_stamp:=true"])  # the default context: the node's
+    try:
+        est = EstimatorNode()
+        assert est.p["sync_inputs_by_stamp"] is True
+        used = []  # (stamp [ms], the gyro x of the IMU sample the estimate was made with)
+        update = est.core.update
+        est.core.update = lambda s: (used.append((round(s.time * 1e3), s.gyro[0])), update(s))[1]
+        est._on_imu_raw(imu(1)), est._on_contacts_raw(contacts(1)), est._on_joints_raw(joints(1))
+        assert used == [(1, 1.0)]
+        est._on_joints_raw(joints(2))  # before its IMU and foot switches
+        est._on_imu_raw(imu(2))
+        assert used == [(1, 1.0)]  # still waits for the foot switches of t = 2 ms
+        est._on_contacts_raw(contacts(2))
+        assert used == [(1, 1.0), (2, 2.0)]
+        est._on_joints_raw(joints(3))  # its IMU never comes: estimated with the latest at the next joint state
+        est._on_joints_raw(joints(4))
+        assert used[-1] == (3, 2.0) and len(used) == 3
+        est._on_imu_raw(imu(4)), est._on_contacts_raw(contacts(4))
+        assert used[-1] == (4, 4.0)
+        est.p["sync_inputs_by_stamp"] = False  # the hardware's setting: at once, with the latest samples
+        est._on_joints_raw(joints(5))
+        assert used[-1] == (5, 4.0)
+        est.node.destroy_node()
+    finally:
+        rclpy.shutdown()

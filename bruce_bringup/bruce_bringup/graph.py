@@ -75,7 +75,9 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
     # Pinned, the lockstep sim ran 1.6x real time and an observer in Python (the tests' recorder, ~0.5 ms
     # per message) lost 25-35 % of the 100 Hz samples; the planner in its own process fell behind too.
     unpin = _p("cpu_affinity", sorted(os.sched_getaffinity(0))) if o.lockstep and not hw else []
-    ctrl = unpin + _params_args(o.controller_params) + extra
+    # The sim stamps a tick's joint states, IMU and foot switches alike: the estimator pairs them by stamp
+    sync = [] if hw else ["-p", "bruce_estimator:sync_inputs_by_stamp:=true"]
+    ctrl = unpin + sync + _params_args(o.controller_params) + extra
     specs: list[NodeSpec] = _viz_specs(o, params_dir, sim_time)
     if o.hold:
         specs.append(node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=sim_time, ros_args=extra))

@@ -1,8 +1,9 @@
 """bruce_estimator node: /joint_states + /imu + /foot_contacts -> /robot_state, /odom, /diagnostics.
 
-One estimate per /joint_states sample (the sim publishes the IMU and the foot switches of a tick before
-its joint states; the hardware driver publishes joint states at the control rate), with the latest IMU
-and foot-switch samples; the RobotState carries the joint state's stamp. A watchdog on the robot's time
+One estimate per /joint_states sample (the hardware driver publishes joint states at the control rate), with
+the latest IMU and foot-switch samples; with ``sync_inputs_by_stamp`` (the sim profile: the sim stamps a tick's
+three messages alike, but DDS may deliver them in any order) with those of the joint state's stamp, the joint
+state held until they are in. The RobotState carries the joint state's stamp. A watchdog on the robot's time
 (the node clock: /clock with use_sim_time, else the system clock) flags the state invalid when the
 joint input stops; in lockstep a stalled sim stalls that clock too.
 """
@@ -48,6 +49,8 @@ class EstimatorNode:
         self.have_imu = False
         self.contacts = np.zeros(4, dtype=bool)
         self.have_contacts = False
+        self.imu_ns = self.contacts_ns = -1  # the stamps of the latest IMU and foot-switch samples
+        self._pending = None  # sync_inputs_by_stamp: a joint state waiting for its stamp's IMU / foot switches
         self.last_input_time: float | None = None
         self.count = 0
         self.tick_us: deque = deque(maxlen=TICKS_KEPT)
@@ -85,19 +88,24 @@ class EstimatorNode:
 
     def _on_imu_raw(self, data: bytes) -> None:
         try:
-            _s, _n, self.gyro, self.accel = cdr.read_imu(data)
-            self.have_imu = True
+            sec, nsec, self.gyro, self.accel = cdr.read_imu(data)
         except cdr.CdrError:
             self._on_imu(self._fallback("imu", data))
+            return
+        self.have_imu = True
+        self.imu_ns = sec * 1_000_000_000 + nsec
+        self._release()
 
     def _on_contacts_raw(self, data: bytes) -> None:
         try:
-            _s, _n, c = cdr.read_foot_contacts(data)
+            sec, nsec, c = cdr.read_foot_contacts(data)
         except cdr.CdrError:
             self._on_contacts(self._fallback("contacts", data))
             return
         self.contacts[:] = c
         self.have_contacts = True
+        self.contacts_ns = sec * 1_000_000_000 + nsec
+        self._release()
 
     def _on_joints_raw(self, data: bytes) -> None:
         t0 = time.perf_counter()  # the update's time includes reading the message
@@ -113,16 +121,39 @@ class EstimatorNode:
         self.gyro = np.array((g.x, g.y, g.z))
         self.accel = np.array((a.x, a.y, a.z))
         self.have_imu = True
+        self.imu_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._release()
 
     def _on_contacts(self, msg) -> None:
         c = self.contacts
         c[0], c[1], c[2], c[3] = msg.left_toe, msg.left_heel, msg.right_toe, msg.right_heel
         self.have_contacts = True
+        self.contacts_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._release()
 
     def _on_joints(self, msg) -> None:
         self._joints(msg.header.stamp, msg.name, msg.position, msg.velocity, time.perf_counter())
 
     def _joints(self, stamp, names, position, velocity, t0: float) -> None:
+        if self.p["sync_inputs_by_stamp"]:
+            k = stamp.sec * 1_000_000_000 + stamp.nanosec
+            if self.imu_ns < k or self.contacts_ns < k:
+                if self._pending is not None:  # its IMU or foot switches never came: the latest ones
+                    self._estimate(*self._pending)
+                self._pending = (stamp, names, position, velocity, t0)
+                return
+        self._estimate(stamp, names, position, velocity, t0)
+
+    def _release(self) -> None:
+        """A held joint state whose stamp's IMU and foot-switch samples are now both in."""
+        pending = self._pending
+        if pending is not None:
+            k = pending[0].sec * 1_000_000_000 + pending[0].nanosec
+            if self.imu_ns >= k and self.contacts_ns >= k:
+                self._pending = None
+                self._estimate(*pending[:4], time.perf_counter())  # the update's time, not the wait
+
+    def _estimate(self, stamp, names, position, velocity, t0: float) -> None:
         if not (self.have_imu and self.have_contacts):
             return
         if names is not self._names:
