@@ -61,6 +61,39 @@ def test_nominal_state_gives_the_nominal_steps_and_timing(solver, cmd, stance):
     assert out.duration == pytest.approx(p["t_nom"], abs=1e-6)
 
 
+@pytest.mark.parametrize("stance", [LEFT, RIGHT])
+def test_straight_walk_closed_form_lipm_gait_is_the_qps_solution(stance):
+    """The periodic LIPM gait written down here from the DCM formulas alone (no nominal_pattern).
+
+    On stance foot p the DCM obeys xi' = omega (xi - p), so xi(t) = p + (xi(0) - p) e^(omega t) (eq. 4).
+    With b_k = xi_k - p_k the offset at the end of step k and l_k = p_k - p_(k-1), one step of duration T
+    (E = e^(omega T)) gives b_k = E b_(k-1) - l_k. Walking straight at v with step width W:
+    sagittally l = v T every step and b_k = b_(k-1), so b_x = v T / (E - 1); laterally l_k = s_k W
+    (s = +1 for a left step, -1 for a right one) and b_k = -b_(k-1), so b_y,k = -s_k W / (E + 1)
+    (the DCM lands inside the new foot). The QP's cost is zero there and its Hessian positive definite,
+    so the measured DCM on this gait must give back exactly these steps and T = T_nom."""
+    c_z, v, t0 = 0.33, 0.25, 0.06
+    omega = math.sqrt(9.81 / c_z)
+    p = params(solver="daqp")
+    T, W, N = p["t_nom"], p["step_width"], p["n_steps"]
+    E = math.exp(omega * T)
+    s1 = 1.0 if stance == RIGHT else -1.0  # standing on the right foot, the first step is a left one
+    s = [s1 * (-1.0) ** (k + 1) for k in range(N + 1)]  # s[k] of step k; step 0 landed on p0
+    p0 = np.array([0.1, -0.2])
+    b = np.array([[v * T / (E - 1.0), -s[k] * W / (E + 1.0)] for k in range(N + 1)])  # b[0]: on p0
+    feet = np.array([p0 + [k * v * T, s1 * W * (k % 2)] for k in range(N + 1)])  # feet[0] = p0
+    xi = p0 + b[0] * math.exp(omega * t0)  # the DCM t0 into the current step
+    for k in range(1, N + 1):  # the closed form is the LIPM's fixed point (checks the derivation, not the planner)
+        xi_end = feet[k - 1] + b[k - 1] * E
+        np.testing.assert_allclose(xi_end - feet[k], b[k], atol=1e-12)
+    np.testing.assert_allclose(p0 + (xi - p0) * math.exp(omega * (T - t0)), feet[1] + b[1], atol=1e-12)
+    out = DcmStepQP(p).update_and_solve(StepQPInput(xi, p0, t0, omega, stance, 0.0, np.array([v, 0.0, 0.0])))
+    assert out.status == 1
+    np.testing.assert_allclose(out.footholds, feet[1:], atol=1e-9)
+    np.testing.assert_allclose(out.offsets, b[1:], atol=1e-9)
+    assert out.duration == pytest.approx(T, abs=1e-9)
+
+
 def check_constraints(qp, out, tol=1e-7):
     x = np.asarray(out.x)
     ax = qp.A @ x
