@@ -3,6 +3,7 @@ the fake chain (no DDS). The fake behaves like the real BEAR where a driver can 
 (bear_protocol.md, Corrections): ping data, the bit-3 latch, mode written alone, limits that
 make a command ignored, the watchdog only in mode 0, an undocumented force-gain unit."""
 
+import math
 import struct
 import threading
 import time
@@ -782,3 +783,32 @@ def test_sensor_reader_thread_stops_and_joins_before_its_publisher_goes():
     assert reader.stop(timeout_s=2.0) and not reader.thread.is_alive()
     destroyed.append(True)  # what node_main does next
     assert reader.error is None and reader.frames > 0
+
+
+@pytest.mark.parametrize("on_stand", [True, False])
+def test_the_fake_robot_hangs_on_its_stand_until_the_controller_commands_a_torque(on_stand):
+    """Like the real robot at start-up: held at the stand pose (feet down, sensors live) while the driver's start-up
+    damping (no current goal) runs, released by the first current goal; off the stand it collapses in the same
+    second (that robot could never be asked to stand: the estimate was not valid before it fell)."""
+    from bruce_bear_driver.fake_robot import STAND_RELEASE_IQ, FakeRobot
+    from bruce_bear_driver.protocol import Stat
+
+    from .conftest import PARAMS
+
+    robot = FakeRobot(PARAMS, on_stand=on_stand)
+    try:
+        z0 = robot.sim.ground_truth().base_pos[2]
+        steps = round(1.0 / robot.period)
+        for _ in range(steps):  # 1 s of the robot's time with no current goal (the driver damping)
+            robot.step()
+        drop = z0 - robot.sim.ground_truth().base_pos[2]
+        if not on_stand:
+            assert drop > 0.03, drop  # collapsed
+            return
+        assert robot.on_stand and drop < 0.005 and math.degrees(robot.sim.torso_tilt()) < 2.0, drop
+        assert all(robot.sim.sensors().contacts)  # on its feet: the estimator gets a standing robot
+        next(iter(robot.chain.motors.values())).stat[Stat.GOAL_IQ] = 2.0 * STAND_RELEASE_IQ
+        robot.step()
+        assert not robot.on_stand  # the controller has it now
+    finally:
+        robot.close()

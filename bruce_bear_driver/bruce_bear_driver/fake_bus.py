@@ -401,7 +401,8 @@ class PtyServer:
 
     def close(self) -> None:
         self._stop.set()
-        self.thread.join(timeout=1.0)
+        if self.thread.is_alive():  # never started: nothing to join
+            self.thread.join(timeout=1.0)
         for fd in (self.master, self.slave):
             try:
                 os.close(fd)

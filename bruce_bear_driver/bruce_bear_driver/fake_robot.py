@@ -6,11 +6,18 @@ loop: motor registers -> each motor's control law in motor space (the fake BEAR'
 E-stop latch, limits and watchdog: fake_bus.py) -> joint torques through the transmission ->
 SimPhysics step -> present position/velocity/iq back into the registers, and one sensor frame
 on the sensing-board pty. No rclpy.
+
+Like a real robot at start-up, it hangs on its stand (``on_stand``, default): its joints held at the stand
+pose by the sim's settle PD (``settle_kp``, ``settle_kd``: the stand's grip), feet on the ground, sensors
+live, until the controller first commands a torque (a current goal above ``STAND_RELEASE_IQ`` on any
+motor: the WBC standing up; damping commands none). Without it the robot collapsed in the driver's
+start-up damping before the estimator had its first valid estimate, and could never be asked to stand.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import threading
 import time
@@ -26,10 +33,13 @@ from .fake_bus import FORCE_GAIN_UNITS, FakeBearChain, Faults, PtyServer, sensor
 from .protocol import Stat
 from .transmission import Transmission
 
+STAND_RELEASE_IQ = 0.1  # [A] a current goal above this on any motor: the controller has taken the robot
+
 
 class FakeRobot:
     def __init__(self, params_dir: Path | None = None, faults: Faults | None = None, seed: int = 0,
-                 sim_overrides: dict | None = None, sim=None, force_gain_unit: str = "torque"):
+                 sim_overrides: dict | None = None, sim=None, force_gain_unit: str = "torque",
+                 on_stand: bool = True):
         if sim is None:
             from bruce_sim.config import NODE_NAME as SIM
             from bruce_sim.config import SIM_PARAMS
@@ -50,6 +60,10 @@ class FakeRobot:
         self.period = self.sim.params["physics_dt"] * self.sim.substeps
         self._stop = threading.Event()
         self.steps = 0
+        self.on_stand = on_stand
+        n, sp = 10, self.sim.params
+        self._stand_hold = ActuatorCommand(MODE_DIRECT_FORCE, self.sim.robot.stand_joint_positions, np.zeros(n),
+                                           np.zeros(n), np.full(n, sp["settle_kp"]), np.full(n, sp["settle_kd"]))
 
     def _write_state(self) -> None:
         s = self.sim.sensors()
@@ -71,8 +85,13 @@ class FakeRobot:
             tau_m = np.array([chain.torque(chain.motors[mid], b[k], db[k])
                               for k, mid in enumerate(sorted(chain.motors))])
             tau = tx.joint_torque(tau_m)
-            self.sim.set_command(ActuatorCommand(MODE_DIRECT_FORCE, np.zeros(10), np.zeros(10), tau,
-                                                 np.zeros(10), np.zeros(10), stamp=self.sim.time))
+            if self.on_stand and any(abs(m.stat[Stat.GOAL_IQ]) > STAND_RELEASE_IQ for m in chain.motors.values()):
+                self.on_stand = False  # the controller has taken the robot off its stand
+            if self.on_stand:
+                self.sim.set_command(dataclasses.replace(self._stand_hold, stamp=self.sim.time))
+            else:
+                self.sim.set_command(ActuatorCommand(MODE_DIRECT_FORCE, np.zeros(10), np.zeros(10), tau,
+                                                     np.zeros(10), np.zeros(10), stamp=self.sim.time))
             self.sim.step()
             s = self._write_state()
         frame = sensor_frame(self.seq, int(s.time * 1e6), s.gyro, s.accel, s.contacts)
@@ -117,11 +136,14 @@ def main(argv=None) -> int:
     ap.add_argument("--corrupt-rate", type=float, default=0.0, help="fraction of BEAR replies with a bad checksum")
     ap.add_argument("--drop-rate", type=float, default=0.0, help="fraction of BEAR replies not sent")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-stand", action="store_true",
+                    help="start off the stand: the motors' torques act from the first period (the robot collapses "
+                         "in the driver's start-up damping)")
     ap.add_argument("--force-gain-unit", choices=FORCE_GAIN_UNITS, default="torque",
                     help="unit of the fake BEARs' direct-force loop output (undocumented on the real one)")
     args = ap.parse_args(argv)
     robot = FakeRobot(args.params, Faults(corrupt_rate=args.corrupt_rate, drop_rate=args.drop_rate), args.seed,
-                      force_gain_unit=args.force_gain_unit)
+                      force_gain_unit=args.force_gain_unit, on_stand=not args.no_stand)
     args.link_dir.mkdir(parents=True, exist_ok=True)
     for name, port in (("bear", robot.bus.port), ("sensors", robot.sensor_port)):
         link = args.link_dir / name

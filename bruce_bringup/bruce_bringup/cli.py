@@ -266,6 +266,7 @@ BENCHES = {
                                                                workers=a.workers, address=a.address,
                                                                parts=tuple(a.parts.split(",")))),
     "bus": ("bench_bus", lambda m, a, out: m.run(out, seconds=min(a.seconds, 60.0), params_dir=a.params)),
+    "fakehw": ("bench_fakehw", lambda m, a, out: m.run(out, params_dir=a.params)),
 }
 
 

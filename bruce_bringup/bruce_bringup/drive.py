@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 CMD_PERIOD_S = 0.05  # /cmd_vel re-sent at 20 Hz, as teleop does
+STAND_RETRY_S = 0.5  # a refused STANDING request is asked again after this [s]
 
 
 @dataclass
@@ -75,6 +76,7 @@ def drive(specs, stand_s: float = 10.0, walk_s: float = 20.0, cmd=(0.2, 0.0, 0.0
     twist = Twist()
     twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in cmd)
     phase, t_phase, start, last_cmd = "wait", None, None, 0.0
+    request, retry_at = None, 0.0
     try:
         while time.monotonic() - t0 < wall_timeout_s:
             rclpy.spin_once(node, timeout_sec=0.01)
@@ -89,8 +91,12 @@ def drive(specs, stand_s: float = 10.0, walk_s: float = 20.0, cmd=(0.2, 0.0, 0.0
             if phase == "wait":
                 if m.mode == ControllerStatus.MODE_STANDING:
                     res.reached_standing, phase, t_phase = True, "stand", t
-                elif client.service_is_ready() and m.mode == ControllerStatus.MODE_IDLE:
-                    client.call_async(SetMode.Request(mode=ControllerStatus.MODE_STANDING))
+                elif (client.service_is_ready() and m.mode == ControllerStatus.MODE_IDLE
+                      and (request is None or request.done()) and time.monotonic() >= retry_at):
+                    # one request at a time, a refused one retried after a while: the controller refuses
+                    # while its estimate is not valid yet (a request every spin flooded it: 100 Hz)
+                    request = client.call_async(SetMode.Request(mode=ControllerStatus.MODE_STANDING))
+                    retry_at = time.monotonic() + STAND_RETRY_S
             elif phase == "stand" and t - t_phase >= stand_s and client.service_is_ready():
                 client.call_async(SetMode.Request(mode=ControllerStatus.MODE_WALKING))
                 phase, t_phase, start = "walk", t, (odom["p"], odom["yaw"])
