@@ -36,14 +36,20 @@ def test_a_scenario_with_a_negative_command_runs(tmp_path):
     assert m["scenario"]["commands"] == [[0.0, -0.1, 0.0, 0.0]]
 
 
-def test_sweep_options_reach_the_sweeps(monkeypatch):
-    """bruce bench robustness / bruce calibrate hand --workers/--address/--parts to the sweep layer."""
+def test_sweep_options_reach_the_sweeps(monkeypatch, tmp_path):
+    """bruce bench robustness / bruce calibrate hand --workers/--address/--parts to the sweep layer; a bench
+    leaves DIR/meta.json (what was measured where) beside its JSON."""
+    import json
+
     from bruce_bringup import bench_robustness, calibrate, cli
 
     seen = {}
     monkeypatch.setattr(bench_robustness, "run", lambda out, **kw: seen.setdefault("bench", kw))
     monkeypatch.setattr(calibrate, "run", lambda out, **kw: seen.setdefault("calibrate", kw))
-    assert cli.main(["bench", "robustness", "--out", "x", "--workers", "1", "--parts", "pushes,mass"]) == 0
+    out = tmp_path / "bench"
+    assert cli.main(["bench", "robustness", "--out", str(out), "--workers", "1", "--parts", "pushes,mass"]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["bench"] == "robustness" and meta["cpus"] >= 1 and len(meta["commit"]) >= 7
     assert seen["bench"]["workers"] == 1 and seen["bench"]["address"] is None
     assert seen["bench"]["parts"] == ("pushes", "mass")
     assert cli.main(["calibrate", "--address", "tcp://127.0.0.1:8786"]) == 0
