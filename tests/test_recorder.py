@@ -1,6 +1,8 @@
 """bruce record: a rosbag2-style MCAP that loses nothing at 1 kHz and that an independent
 reader (rosbags) decodes to the published values; bruce play republishes it."""
 
+import os
+import re
 import signal
 import subprocess
 import sys
@@ -22,6 +24,7 @@ PUBLISHER = textwrap.dedent("""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from bruce_msgs.msg import ControllerStatus
+    from rclpy.duration import Duration
     rclpy.init()
     n = Node("stream")
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -30,40 +33,72 @@ PUBLISHER = textwrap.dedent("""
     t_end = time.monotonic() + 30
     while (js.get_subscription_count() == 0 or st.get_subscription_count() == 0) and time.monotonic() < t_end:
         rclpy.spin_once(n, timeout_sec=0.05)
-    time.sleep(0.5)
     N = int(sys.argv[1])
-    t0 = time.monotonic()
     for i in range(N):
         m = JointState(name=["a", "b"], position=[float(i), 0.5 * i], velocity=[1.0, 2.0], effort=[])
         m.header.stamp.sec, m.header.stamp.nanosec = i // 1000, (i % 1000) * 1000000
         js.publish(m)
         if i % 50 == 0:
             st.publish(ControllerStatus(node="test", mode=2, tick_time_us=float(i), reason=f"tick {i}"))
+        if i == 0:  # matched both ways once every reader acknowledged the first message: the stream starts
+            for p in (js, st):
+                assert p.wait_for_all_acked(Duration(seconds=30)), "the first message was not acknowledged"
+            t0 = time.monotonic()
         delay = t0 + (i + 1) * 0.001 - time.monotonic()
         if delay > 0:
             time.sleep(delay)
-    time.sleep(1.0)
+    for p in (js, st):  # every message is in the recorder's reader before this process goes
+        assert p.wait_for_all_acked(Duration(seconds=30)), "not acknowledged"
     print("published", N, flush=True)
 """)
+
+
+class _RecorderOutput:
+    """A recorder's output as it comes (its progress line ends in \\r, so it is read in bytes)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc, self.text = proc, ""
+        self._thread = threading.Thread(target=self._pump, daemon=True)
+        self._thread.start()
+
+    def _pump(self) -> None:
+        for chunk in iter(lambda: os.read(self.proc.stdout.fileno(), 4096), b""):
+            self.text += chunk.decode(errors="replace")
+
+    def recorded(self) -> int:
+        """The recorder's own count of the messages it has written (its progress line, once a second)."""
+        counts = re.findall(r"bruce record: (\d+) messages", self.text)
+        return int(counts[-1]) if counts else -1
+
+    def stop(self) -> tuple[int, str]:
+        """SIGINT; the exit code and the whole output."""
+        self.proc.send_signal(signal.SIGINT)
+        code = self.proc.wait(timeout=30)
+        self._thread.join(timeout=30)
+        return code, self.text
+
+
+def _start_counting_recorder(bag, *topics) -> _RecorderOutput:
+    return _RecorderOutput(subprocess.Popen([sys.executable, "-m", "bruce_bringup.recorder", "-o", str(bag),
+                                             *topics], stdout=subprocess.PIPE, stderr=subprocess.STDOUT))
 
 
 def test_records_1khz_for_10_s_without_loss_and_rosbags_reads_it(ros_domain, tmp_path):
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / "run"
-    rec = subprocess.Popen([sys.executable, "-m", "bruce_bringup.recorder", "-o", str(bag), "/joint_states",
-                            "/controller_status", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                           text=True)
+    rec = _start_counting_recorder(bag, "/joint_states", "/controller_status")
     script = tmp_path / "pub.py"
     script.write_text(PUBLISHER)
     n = 10_000
     try:
         pub = subprocess.run([sys.executable, str(script), str(n)], capture_output=True, text=True, timeout=120)
         assert "published" in pub.stdout, pub.stdout + pub.stderr
+        # stopped once it has written every message (the publisher's last ones are acknowledged by now)
+        _wait(lambda: rec.recorded() >= n + n // 50, "the recorder to write every message")
     finally:
-        rec.send_signal(signal.SIGINT)
-        out, _ = rec.communicate(timeout=30)
-    assert rec.returncode == 0, out
+        code, out = rec.stop()
+    assert code == 0, out
     assert (bag / "metadata.yaml").exists()
     with AnyReader([bag]) as reader:
         conns = {c.topic: c for c in reader.connections}
@@ -86,22 +121,24 @@ def test_play_republishes_a_recorded_bag(rclpy_node, tmp_path):
     from bruce_description.ros_runtime import reliable_qos
 
     bag = tmp_path / "small"
-    rec = subprocess.Popen([sys.executable, "-m", "bruce_bringup.recorder", "-o", str(bag), "/joint_states",
-                            "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rec = _start_counting_recorder(bag, "/joint_states")
     script = tmp_path / "pub.py"
     script.write_text(PUBLISHER.replace('st.get_subscription_count() == 0', 'False'))
     try:
-        subprocess.run([sys.executable, str(script), "1000"], capture_output=True, text=True, timeout=120)
+        pub = subprocess.run([sys.executable, str(script), "1000"], capture_output=True, text=True, timeout=120)
+        assert "published" in pub.stdout, pub.stdout + pub.stderr
+        _wait(lambda: rec.recorded() >= 1000, "the recorder to write every message")
     finally:
-        rec.send_signal(signal.SIGINT)
-        rec.communicate(timeout=30)
+        code, out = rec.stop()
+    assert code == 0, out
     got = []
     # a deep queue: on a loaded machine the probe may stall for more than 0.1 s (keep-last 100 would drop)
     rclpy_node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]),
                                    reliable_qos(5000))
-    time.sleep(0.5)
+    # no settling time here: the player itself waits for this subscriber (--delay: the deadline of that wait)
     play = subprocess.Popen([sys.executable, "-c", "from bruce_bringup.recorder import play_main; "
-                             f"raise SystemExit(play_main(['{bag}']))"], stdout=subprocess.PIPE, text=True)
+                             f"raise SystemExit(play_main(['{bag}', '--delay', '30']))"], stdout=subprocess.PIPE,
+                            text=True)
     assert spin_until(rclpy_node, lambda: bool(got) and got[-1] == 999.0, 60.0), got[-3:]
     play.wait(timeout=30)
     assert got == [float(i) for i in range(1000)]  # the player waits for discovery: nothing lost
@@ -125,6 +162,7 @@ KILL_PUBLISHER = textwrap.dedent("""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from bruce_msgs.msg import ControllerStatus
+    from rclpy.duration import Duration
     rclpy.init()
     n = Node("stream")
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -134,14 +172,16 @@ KILL_PUBLISHER = textwrap.dedent("""
     t_end = time.monotonic() + 30
     while (js.get_subscription_count() < K or st.get_subscription_count() < K) and time.monotonic() < t_end:
         rclpy.spin_once(n, timeout_sec=0.05)
-    time.sleep(0.5)
-    t0 = time.monotonic()
     for i in range(N):
         m = JointState(name=["a", "b"], position=[float(i), 0.5 * i], velocity=[1.0, 2.0], effort=[])
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
         js.publish(m)
         if i % STATUS == 0:
             st.publish(ControllerStatus(node="test", mode=2, tick_time_us=float(i), reason=f"tick {i}"))
+        if i == 0:  # matched both ways once every reader acknowledged the first message: the stream starts
+            for p in (js, st):
+                assert p.wait_for_all_acked(Duration(seconds=30)), "the first message was not acknowledged"
+            t0 = time.monotonic()
         if i % EVERY == 0:
             print("sent", i, flush=True)
         delay = t0 + (i + 1) * 0.001 - time.monotonic()
