@@ -23,5 +23,7 @@ test-slow: setup
 bench: setup
 	@$(ENV) bruce bench sim --out bench_out/sim && bruce bench estimator --out bench_out/estimator && \
 		bruce bench planner --out bench_out/planner && bruce bench wbc --out bench_out/wbc && \
-		bruce bench bus --out bench_out/bus && bruce bench perf --out bench_out/perf && \
-		bruce bench robustness --out bench_out/robustness
+		bruce bench bus --out bench_out/bus && bruce bench perf --seconds 60 --out bench_out/perf && \
+		bruce bench ros --out bench_out/ros && bruce bench fakehw --out bench_out/fakehw && \
+		bruce bench robustness --out bench_out/robustness && \
+		python scripts/gen_benchmarks_md.py bench_out > docs/benchmarks.md

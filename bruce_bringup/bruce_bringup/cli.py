@@ -79,7 +79,7 @@ def cmd_tour(args) -> int:
         shutil.rmtree(bag)
     print("bruce demo: the full graph on the MuJoCo robot (sim in lockstep, estimator, planner, whole-body "
           "controller, recorder): stand 1 s; walk 0.3 m/s with the paper's four 12 N x 0.1 s pushes at 2, 4, 6, "
-          "8 s; sideways 0.1 m/s; turn 0.5 rad/s; stand. Simulated time; about 2 min of wall time here.", flush=True)
+          "8 s; sideways 0.1 m/s; turn 0.5 rad/s; stand. Simulated time; about 20 s of wall time here.", flush=True)
     m = scn.run(sc, out, mode="graph", params_dir=args.params, quiet=False, record=bag,
                 title="bruce demo: tour with the paper's four pushes (graph, lockstep)")
     print("bruce demo summary:")
