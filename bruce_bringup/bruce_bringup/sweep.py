@@ -68,11 +68,6 @@ ENGINE = "dask.distributed"
 LOCALHOST = "127.0.0.1"
 THREADS_PER_WORKER = 1  # the cores are single-threaded Python: one task per worker process at a time
 ALLOWED_FAILURES = 0  # a task whose worker died is reported, not retried (the sim is deterministic)
-# One task in flight per worker thread: the scheduler sends a worker its next cell only when the last one's
-# result is in. With Dask's default (1.1: two tasks per one-thread worker) a worker that died took the cell
-# queued behind the killer, or the unsent result of the one before it (seen in CI: an innocent standing
-# cell reported KilledWorker beside the cell that killed the worker).
-WORKER_SATURATION = 1.0
 CONNECT_TIMEOUT_S = 30.0  # reaching a cluster by address
 ENGINE_LOG_LEVEL = logging.ERROR  # the local engine's own logs (the sweep reports its cells' failures itself)
 ABORT_GRACE_S = 1.0  # on Ctrl-C a busy local worker gets this long to stop, then it is killed
@@ -283,8 +278,7 @@ class Engine:
         try:
             if self.local:
                 n = self.workers_requested or default_workers()
-                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                                      "distributed.scheduler.worker-saturation": WORKER_SATURATION}):
+                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=THREADS_PER_WORKER, processes=True,
                                                 host=LOCALHOST, dashboard_address=None, scheduler_port=0,
                                                 silence_logs=ENGINE_LOG_LEVEL)
