@@ -61,9 +61,10 @@ class FakeRobot:
         self._stop = threading.Event()
         self.steps = 0
         self.on_stand = on_stand
-        n, sp = 10, self.sim.params
-        self._stand_hold = ActuatorCommand(MODE_DIRECT_FORCE, self.sim.robot.stand_joint_positions, np.zeros(n),
-                                           np.zeros(n), np.full(n, sp["settle_kp"]), np.full(n, sp["settle_kd"]))
+        q_stand, sp = self.sim.robot.stand_joint_positions, self.sim.params
+        zero, one = np.zeros_like(q_stand), np.ones_like(q_stand)
+        self._stand_hold = ActuatorCommand(MODE_DIRECT_FORCE, q_stand, zero, zero, sp["settle_kp"] * one,
+                                           sp["settle_kd"] * one)
 
     def _write_state(self) -> None:
         s = self.sim.sensors()

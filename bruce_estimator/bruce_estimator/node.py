@@ -27,6 +27,11 @@ STALE_CHECK_HZ = 50.0
 TICKS_KEPT = 2000
 
 
+def _ns(sec: int, nanosec: int) -> int:
+    """A stamp in integer nanoseconds (exact comparison of the sim's tick stamps)."""
+    return sec * 1_000_000_000 + nanosec
+
+
 class EstimatorNode:
     def __init__(self, composed: bool = False):
         """``composed``: in bruce-control, where ``on_estimate`` takes every estimate, /robot_state is published
@@ -93,7 +98,7 @@ class EstimatorNode:
             self._on_imu(self._fallback("imu", data))
             return
         self.have_imu = True
-        self.imu_ns = sec * 1_000_000_000 + nsec
+        self.imu_ns = _ns(sec, nsec)
         self._release()
 
     def _on_contacts_raw(self, data: bytes) -> None:
@@ -104,7 +109,7 @@ class EstimatorNode:
             return
         self.contacts[:] = c
         self.have_contacts = True
-        self.contacts_ns = sec * 1_000_000_000 + nsec
+        self.contacts_ns = _ns(sec, nsec)
         self._release()
 
     def _on_joints_raw(self, data: bytes) -> None:
@@ -121,14 +126,14 @@ class EstimatorNode:
         self.gyro = np.array((g.x, g.y, g.z))
         self.accel = np.array((a.x, a.y, a.z))
         self.have_imu = True
-        self.imu_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.imu_ns = _ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
         self._release()
 
     def _on_contacts(self, msg) -> None:
         c = self.contacts
         c[0], c[1], c[2], c[3] = msg.left_toe, msg.left_heel, msg.right_toe, msg.right_heel
         self.have_contacts = True
-        self.contacts_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.contacts_ns = _ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
         self._release()
 
     def _on_joints(self, msg) -> None:
@@ -136,22 +141,19 @@ class EstimatorNode:
 
     def _joints(self, stamp, names, position, velocity, t0: float) -> None:
         if self.p["sync_inputs_by_stamp"]:
-            k = stamp.sec * 1_000_000_000 + stamp.nanosec
+            k = _ns(stamp.sec, stamp.nanosec)
             if self.imu_ns < k or self.contacts_ns < k:
                 if self._pending is not None:  # its IMU or foot switches never came: the latest ones
-                    self._estimate(*self._pending)
-                self._pending = (stamp, names, position, velocity, t0)
+                    self._estimate(*self._pending[1], time.perf_counter())
+                self._pending = (k, (stamp, names, position, velocity))
                 return
         self._estimate(stamp, names, position, velocity, t0)
 
     def _release(self) -> None:
         """A held joint state whose stamp's IMU and foot-switch samples are now both in."""
-        pending = self._pending
-        if pending is not None:
-            k = pending[0].sec * 1_000_000_000 + pending[0].nanosec
-            if self.imu_ns >= k and self.contacts_ns >= k:
-                self._pending = None
-                self._estimate(*pending[:4], time.perf_counter())  # the update's time, not the wait
+        if self._pending is not None and self.imu_ns >= self._pending[0] and self.contacts_ns >= self._pending[0]:
+            held, self._pending = self._pending[1], None
+            self._estimate(*held, time.perf_counter())  # the update's time, not the wait
 
     def _estimate(self, stamp, names, position, velocity, t0: float) -> None:
         if not (self.have_imu and self.have_contacts):
