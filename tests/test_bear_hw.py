@@ -1,6 +1,7 @@
 """The driver on the fake hardware: the controllers' cores standing the MuJoCo robot through
 the fake BEAR chain (real pty bytes), and the driver + sensing-board nodes as processes."""
 
+import math
 import os
 import subprocess
 import sys
@@ -149,7 +150,7 @@ def test_driver_and_sensor_nodes_run_reject_bad_commands_and_damp_on_sigint(rclp
         bad_nan = JointCommand(mode=JointCommand.MODE_DIRECT_FORCE, name=list(desc.JOINT_NAMES))
         bad_nan.position, bad_nan.velocity, bad_nan.kp, bad_nan.kd = [0.0] * 10, [0.0] * 10, [0.0] * 10, [0.0] * 10
         bad_nan.effort = [float("nan")] * 10
-        n_bad = 0
+        n_bad, t_bad = 0, time.monotonic()
         t_end = time.monotonic() + 10.0
         while int(_bus_state(diag).get("rejected_commands", 0)) < 4 and time.monotonic() < t_end:
             pub.publish(bad_names if n_bad % 2 else bad_nan)
@@ -161,9 +162,13 @@ def test_driver_and_sensor_nodes_run_reject_bad_commands_and_damp_on_sigint(rclp
         assert st["state"] == "RUNNING" and commanded(), st
         assert {"write_timeouts", "write_failures", "stale_replies", "published"} <= set(st)  # the counters
 
+        bad_s = time.monotonic() - t_bad
         code, out = driver.stop()
         assert code == 0, out[-3000:]
         assert "Traceback" not in out and "Exception" not in out, out[-3000:]
+        # the rejections are logged, throttled to one line a second (not one per bad command)
+        warned = out.count("rejected /joint_commands")
+        assert 1 <= warned <= math.ceil(bad_s) + 1 and (n_bad <= 2 or warned < n_bad), (warned, n_bad, bad_s)
         for mid, mot in chain.motors.items():  # damping on SIGINT: the motors damp on their own now
             assert mot.stat[bp.Stat.TORQUE_ENABLE] == bp.TORQUE_ENABLED and not mot.latched, mid
             assert mot.stat[bp.Stat.GOAL_IQ] == 0.0 and mot.stat[bp.Stat.GOAL_VELOCITY] == 0.0, mid

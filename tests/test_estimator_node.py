@@ -12,11 +12,15 @@ pytestmark = pytest.mark.ros
 
 
 def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_process):
+    from diagnostic_msgs.msg import DiagnosticArray
+
     from bruce_description.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import RobotState
 
-    states = []
+    states, diags = [], []
     rclpy_node.create_subscription(RobotState, "robot_state", states.append, _qos())
+    rclpy_node.create_subscription(DiagnosticArray, "/diagnostics", lambda a: diags.extend(
+        st for st in a.status if st.name == "bruce_estimator: state"), _qos(10))
     node_process("bruce_estimator.node", PARAMS / "estimator.yaml", "-p", "use_sim_time:=true")
     node_process("bruce_bringup.hold_node", PARAMS / "hold.yaml", "-p", "use_sim_time:=true")
     sim = node_process("bruce_sim.node", PARAMS / "sim.yaml", "-p", "time_mode:=lockstep")
@@ -35,8 +39,10 @@ def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_p
     code, out = sim.stop()
     assert code == 0, out
     # The robot's time is /clock: while it stands still (the sim stopped, or paused) nothing is stale...
-    n = len(states)
-    spin_until(rclpy_node, lambda: False, 0.5)
+    # (two of the estimator's 1 Hz wall-clock diagnostics after the stop: its 50 Hz stale check ran meanwhile)
+    n, n_diag = len(states), len(diags)
+    assert spin_until(rclpy_node, lambda: len(diags) >= n_diag + 2, 10.0)
+    assert all(d.message == "valid" for d in diags[n_diag:]), [d.message for d in diags[n_diag:]]
     assert all(s.valid for s in states[n:])
     # ...when it moves on without joint input, the estimate goes invalid within input_timeout_s of it.
     from rosgraph_msgs.msg import Clock

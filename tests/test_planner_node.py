@@ -1,8 +1,8 @@
 """bruce_planner as a process: plans only in WALKING, at its rate; bad /cmd_vel; stale state."""
 
 import math
-import time
 
+import numpy as np
 import pytest
 
 from bruce_description import model as desc
@@ -14,6 +14,7 @@ pytestmark = pytest.mark.ros
 
 def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_node, node_process):
     from geometry_msgs.msg import Twist
+    from rclpy.time import Time
 
     from bruce_description.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
@@ -33,11 +34,19 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     msg.base_pose.orientation.w = 1.0
     msg.dcm.x, msg.dcm.y, msg.dcm.z = 0.05, 0.002, 0.37
     feeding = {"on": True, "walking": False}
+    sent = {"due": [0], "early": []}  # the stamps [ns] of the states sent in pairs
+    pair_ns, early_ns = 5_000_000, 1_000_000
 
     def feed():
+        # Two states per feed, 1 ms of the robot's time apart: the first at least 5 ms after the previous pair's
+        # (more than the replan period, 2 ms at 500 Hz), the second less than a period after it, so the planner
+        # plans on the first of each pair only, however late the timer fires.
         if feeding["on"]:
-            msg.header.stamp = node.get_clock().now().to_msg()
-            pub_state.publish(msg)
+            t_due = max(node.get_clock().now().nanoseconds, sent["due"][-1] + pair_ns)
+            for key, t in (("due", t_due), ("early", t_due + early_ns)):
+                msg.header.stamp = Time(nanoseconds=t).to_msg()
+                pub_state.publish(msg)
+                sent[key].append(t)
         ctrl = ControllerStatus(mode=2 if feeding["walking"] else 1)
         pub_ctrl.publish(ctrl)
 
@@ -51,12 +60,22 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     bad = Twist()
     bad.linear.x = math.nan
     pub_cmd.publish(bad)
-    t0 = time.monotonic()
     assert spin_until(node, lambda: len(plans) > 200, 30.0)
-    rate = len(plans) / (time.monotonic() - t0)
     last = plans[-1]
     assert len(last.footholds) == 3 and 0.18 - 1e-9 <= last.step_duration <= 0.30 + 1e-9
-    assert rate > 50  # replans at its own timer (500 Hz nominal; a loaded CI machine is slower)
+    # The replan rate is one of the robot's time, whatever the load: each plan is stamped with the state it was
+    # planned on, and never on a state less than a replan period after the last plan's (the planner keeps only the
+    # newest state, so a state that a busy machine delivers late may be skipped: then its pair's second one is due)
+    planned = [p.header.stamp.sec * 1_000_000_000 + p.header.stamp.nanosec for p in plans]
+    from bruce_description.params import load_node_params
+    from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
+
+    period_ns = 1e9 / load_node_params(NODE_NAME, PLANNER_PARAMS, PARAMS / "planner.yaml")["replan_rate_hz"]
+    assert set(planned) <= set(sent["due"]) | set(sent["early"])
+    gaps = np.diff(planned)
+    assert gaps.min() >= period_ns - 1e3, gaps.min()  # never faster than the replan rate
+    in_window = [t for t in sent["due"] if min(planned) <= t <= max(planned)]
+    assert len(planned) >= 0.5 * len(in_window), (len(planned), len(in_window))  # and not much slower than the feed
     # /diagnostics reports what /cmd_vel did (issue 15.8): the NaN rejected, a 100 m/s command clamped
     from diagnostic_msgs.msg import DiagnosticArray
 

@@ -83,5 +83,5 @@ def test_wbc_node_sends_damping_as_its_last_command_on_ctrl_c(rclpy_node, node_p
     assert cmds and cmds[-1] == JointCommand.MODE_DIRECT_FORCE  # controlling (IDLE hold or STANDING)
     code, out = wbc.stop()
     assert code == 0, out
-    spin_until(node, lambda: False, 0.5)
-    assert cmds[-1] == JointCommand.MODE_DAMPING
+    # the process has exited: its last command is in (or in flight), and it is damping
+    assert spin_until(node, lambda: cmds[-1] == JointCommand.MODE_DAMPING, 5.0), cmds[-5:]
