@@ -33,6 +33,12 @@ def test_committed_mjcf_is_generated_from_the_link_table():
     assert generate.MJCF_PATH.read_text() == generate.generate()
 
 
+def test_one_gravity_in_the_mjcf_mujoco_and_pinocchio(robot):
+    """desc.GRAVITY, which the estimator, planner, WBC and tools use, is the MJCF's gravity, and Pinocchio's."""
+    assert robot.mj_model().opt.gravity.tolist() == [0.0, 0.0, -desc.GRAVITY]
+    assert robot.pin_model.gravity.linear.tolist() == [0.0, 0.0, -desc.GRAVITY]
+
+
 def test_joint_order_and_sizes(robot):
     m = robot.mj_model()
     assert (m.nq, m.nv, m.nu) == (17, 16, 10)

@@ -81,3 +81,16 @@ def test_rearm_only_upright_and_with_a_valid_state(machine):
     assert machine.step(ok(tilt=1.0)) == FALLEN and "not upright" in machine.reason
     machine.request(STANDING)
     assert machine.step(ok()) == STANDING
+
+
+def test_the_mode_codes_are_the_messages():
+    """One source per code: the cores' mode and command codes (no message import there) are the messages'."""
+    from bruce_description import joint_command
+    from bruce_msgs.msg import ControllerStatus, JointCommand
+    from bruce_wbc import modes
+
+    for code, name in modes.NAMES.items():
+        assert getattr(ControllerStatus, f"MODE_{name}") == code, name
+    assert len(modes.NAMES) == sum(1 for k in dir(ControllerStatus) if k.startswith("MODE_"))
+    for name in ("MODE_DAMPING", "MODE_DIRECT_FORCE", "MODE_POSITION"):
+        assert getattr(joint_command, name) == getattr(JointCommand, name), name

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bruce_wbc import modes
+
 from .scenario import Scenario, Series, plot_fig4
 
 
@@ -55,7 +57,7 @@ def series_from_bag(bag: Path, decimation: int = 5) -> Series:
             s.com.append(true_com if true_com is not None else np.array([c.x, c.y, c.z]))
             s.dcm.append(np.array([msg.dcm.x, msg.dcm.y]))
             s.feet.append(np.array([data.oMf[f].translation[i] for f in soles for i in (0, 1)]))
-            walking = plan is not None and s.modes and s.modes[-1][1] == 2
+            walking = plan is not None and s.modes and s.modes[-1][1] == modes.WALKING
             s.step_duration.append(plan.step_duration if walking else math.nan)
             s.stance.append(plan.stance_side if walking else -1)
             s.push.append(False)  # pushes are service calls: not in the bag

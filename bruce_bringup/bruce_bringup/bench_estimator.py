@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_description.params import load_node_params
 
 from .bench_sim import percentiles
+from .hold_node import hold_command
 from .launcher import Launcher, node_spec
 
 TARGET_P99_US = 100.0  # issue 14: the estimator update, the message conversion included
@@ -31,8 +31,7 @@ def bench_core(seconds: float, params_dir=None) -> dict:
     d = Path(params_dir) if params_dir else None
     sim = SimPhysics(load_node_params(SIM, SIM_PARAMS, d / "sim.yaml" if d else None, {"sensor_noise": True}))
     est = ComplementaryEstimator(load_node_params(EST, ESTIMATOR_PARAMS, d / "estimator.yaml" if d else None))
-    hold = ActuatorCommand(MODE_DIRECT_FORCE, sim.robot.stand_joint_positions, np.zeros(10), np.zeros(10),
-                           np.full(10, 60.0), np.full(10, 1.0))
+    hold = hold_command(params_dir, sim.robot)
     samples = []
     for _ in range(int(seconds / sim.control_period)):  # record first: time the estimator alone
         sim.set_command(hold)

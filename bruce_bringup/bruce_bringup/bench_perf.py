@@ -81,10 +81,12 @@ def _measure(lockstep: bool, rate: float, seconds: float, params_dir, log_dir: P
     out = {"control_rate_hz": rate, "mode": "lockstep" if lockstep else "realtime"}
     try:
         t_end = time.monotonic() + 120.0
-        while not (status.get("wbc") and status["wbc"].mode == 1 and truth.get("t", 0.0) >= STAND_S) \
-                and time.monotonic() < t_end:
+        def standing():
+            return bool(status.get("wbc") and status["wbc"].mode == ControllerStatus.MODE_STANDING)
+
+        while not (standing() and truth.get("t", 0.0) >= STAND_S) and time.monotonic() < t_end:
             spin(0.05)
-        out["reached_standing"] = bool(status.get("wbc") and status["wbc"].mode == 1)
+        out["reached_standing"] = standing()
         if not out["reached_standing"]:
             out["wbc_reason_at_end"] = status["wbc"].reason if status.get("wbc") else "no status"
             return out

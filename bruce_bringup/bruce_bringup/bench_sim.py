@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_description.params import load_node_params
 
+from .hold_node import hold_command
 from .launcher import Launcher, node_spec
 
 
@@ -28,8 +28,7 @@ def bench_physics(terrain: str, sim_seconds: float, params_dir=None) -> dict:
     path = Path(params_dir) / "sim.yaml" if params_dir else None
     p = load_node_params(NODE_NAME, SIM_PARAMS, path, {"terrain": terrain})
     sim = SimPhysics(p)
-    hold = ActuatorCommand(MODE_DIRECT_FORCE, sim.robot.stand_joint_positions, np.zeros(10), np.zeros(10),
-                           np.full(10, 60.0), np.full(10, 1.0))
+    hold = hold_command(params_dir, sim.robot)
     n = int(sim_seconds / sim.control_period)
     tick_us = np.empty(n)
     clock = time.perf_counter

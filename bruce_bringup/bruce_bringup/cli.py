@@ -116,6 +116,7 @@ def cmd_walk_demo(args) -> int:
     from rclpy.node import Node
 
     from bruce_description.ros_runtime import reliable_qos
+    from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
 
     from .monitor import TopicMonitor
@@ -145,7 +146,7 @@ def cmd_walk_demo(args) -> int:
             t = mon.sim_time()
             gt = mon.last.get("/sim/ground_truth")
             if walk and phase == "standing" and t >= args.stand and set_mode.service_is_ready():
-                set_mode.call_async(SetMode.Request(mode=2))
+                set_mode.call_async(SetMode.Request(mode=ControllerStatus.MODE_WALKING))
                 phase, t_walk = "walking", t
                 x_start = gt.pose.pose.position.x if gt else 0.0
                 print(f"--- t = {t:.2f} s (sim): WALKING at {args.vx:.2f} m/s", flush=True)
@@ -154,7 +155,7 @@ def cmd_walk_demo(args) -> int:
                 msg.linear.x = args.vx
                 cmd_pub.publish(msg)
                 if t >= t_walk + args.walk:
-                    set_mode.call_async(SetMode.Request(mode=1))
+                    set_mode.call_async(SetMode.Request(mode=ControllerStatus.MODE_STANDING))
                     cmd_pub.publish(Twist())
                     phase = "stopping"
                     x_walked = (gt.pose.pose.position.x if gt else 0.0) - x_start

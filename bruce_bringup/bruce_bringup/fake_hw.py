@@ -18,6 +18,7 @@ from bruce_bear_driver.fake_bus import Faults
 from bruce_bear_driver.fake_robot import FakeRobot
 from bruce_bear_driver.protocol import BearBus
 from bruce_bear_driver.sensor_board import SensorFrameParser
+from bruce_description import model as desc
 from bruce_description.params import load_node_params
 
 
@@ -37,7 +38,7 @@ class HardwareLoop:
         self.driver = BearDriver(self.bus, p, clock=lambda: self._sim.time)
         self.driver.startup(estop_wait_s=0.0)
         self.sensor_parser = SensorFrameParser()
-        self.imu = (np.zeros(3), np.array([0.0, 0.0, 9.81]), np.zeros(4, dtype=bool))
+        self.imu = (np.zeros(3), np.array([0.0, 0.0, desc.GRAVITY]), np.zeros(4, dtype=bool))
         self.robot.step()
         self._poll_sensors()
         self.driver.cycle()

@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-GRAVITY = 9.81
+from bruce_description.model import GRAVITY
+
 BOUND_TOL_S = 1e-3  # T* this close to t_min or t_max counts as at the bound
 MIN_STANCE_FORCE_N = 1.0  # below this the stance foot carries no weight: no CoP
 

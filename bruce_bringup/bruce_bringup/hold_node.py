@@ -22,6 +22,22 @@ HOLD_PARAMS = (
 )
 
 
+def hold_command(params_dir=None, robot=None):
+    """The hold's actuator command (stand keyframe, params/hold.yaml's gains) for the in-process benches."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from bruce_description.joint_command import ActuatorCommand
+    from bruce_description.params import load_node_params
+
+    p = load_node_params(NODE_NAME, HOLD_PARAMS, Path(params_dir) / "hold.yaml" if params_dir else None)
+    robot = robot or desc.default_model()
+    n = desc.N_JOINTS
+    return ActuatorCommand(MODE_DIRECT_FORCE, robot.stand_joint_positions, np.zeros(n), np.zeros(n),
+                           np.full(n, p["kp"]), np.full(n, p["kd"]))
+
+
 def main(argv=None) -> int:
     import rclpy
     from rclpy.node import Node

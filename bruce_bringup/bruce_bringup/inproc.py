@@ -20,6 +20,7 @@ import numpy as np
 
 from bruce_description import model as desc
 from bruce_description.params import load_node_params
+from bruce_planner.qp import SOLVED
 from bruce_wbc import modes
 
 
@@ -152,7 +153,7 @@ class InprocRunner:
             self.log.qp_status.append(out.qp_status)
         if out.swing_err is not None:
             self.log.swing_err.append(out.swing_err)
-        if mode_before == modes.WALKING and out.mode == modes.WALKING and e.valid and out.qp_status == 1:
+        if mode_before == modes.WALKING and out.mode == modes.WALKING and e.valid and out.qp_status == SOLVED:
             self.gait.tick(t, ctrl.plan, e, ctrl.last_forces)
         if pt.due(t):  # the replan the next tick follows (as bruce-control runs them)
             t_plan = time.perf_counter()

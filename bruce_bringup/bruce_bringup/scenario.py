@@ -18,10 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
+from bruce_planner.qp import SOLVED
+from bruce_wbc.modes import DAMPING as MODE_DAMPING
+from bruce_wbc.modes import STANDING as MODE_STANDING
+from bruce_wbc.modes import WALKING as MODE_WALKING
+
 FALL_TILT_DEG = 45.0  # the vendor's fall threshold
 FALL_BASE_HEIGHT = 0.2  # [m] torso below this = fallen
 SETTLE_WINDOW_S = 1.0  # velocity metrics skip this long after every command change
-MODE_STANDING, MODE_WALKING, MODE_DAMPING = 1, 2, 3
 
 
 @dataclass
@@ -168,7 +172,7 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
     s.wbc_us, s.planner_us, s.swing_err = list(lg.wbc_us), list(lg.planner_us), list(lg.swing_err)
     period_us = 1e6 / runner.wp["control_rate_hz"]
     s.deadline_misses = int(sum(1 for u in lg.wbc_us if u > period_us))
-    s.qp_failures = int(sum(1 for st in lg.qp_status if st != 1)) + runner.planner.qp_failures
+    s.qp_failures = int(sum(1 for st in lg.qp_status if st != SOLVED)) + runner.planner.qp_failures
     s.modes = modes
     s.fell = lg.fell
     s.terrain_moved_m = runner.sim.terrain_moved()

@@ -7,12 +7,13 @@ import argparse
 import time
 
 from bruce_description.rosenv import apply_ros_env_defaults
+from bruce_wbc import modes
 
 from .monitor import TopicMonitor
 
 EXPECTED_NODES = ("bruce_sim", "bruce_bear_driver", "bruce_sensor_board", "bruce_estimator", "bruce_planner",
                   "bruce_wbc")
-MODE_NAMES = {0: "IDLE", 1: "STANDING", 2: "WALKING", 3: "DAMPING", 4: "FALLEN", 5: "FAULT"}
+MODE_NAMES = modes.NAMES
 
 
 def screen(node, mon: TopicMonitor) -> str:

@@ -29,7 +29,10 @@ MJCF_PATH = _gen.MJCF_PATH
 SIDES = ("r", "l")
 JOINT_NAMES: tuple[str, ...] = tuple(f"{j}_{s}" for s in SIDES for j in _gen.LEG_JOINTS)
 N_JOINTS = len(JOINT_NAMES)
+# each leg's joints in JOINT_NAMES order (add 7 for Pinocchio's q / MuJoCo's qpos, 6 for v / qvel)
+LEG_JOINTS = {s: slice(k * len(_gen.LEG_JOINTS), (k + 1) * len(_gen.LEG_JOINTS)) for k, s in enumerate(SIDES)}
 TORQUE_LIMIT = _gen.TORQUE_LIMIT
+GRAVITY = _gen.GRAVITY  # m/s^2, the MJCF's gravity (MuJoCo and Pinocchio)
 # Contact points (sole level) and other frames, per side.
 CONTACT_FRAMES = {s: (f"toe_{s}", f"heel_{s}") for s in SIDES}
 ANKLE_FRAMES = {s: f"ankle_{s}" for s in SIDES}

@@ -12,9 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .model import N_JOINTS
+from .model import GRAVITY, N_JOINTS
 
-GRAVITY = 9.81
 DEFAULT_COM_HEIGHT = 0.37  # [m], until the estimator has measured one
 
 

@@ -35,7 +35,7 @@ from bruce_description.state import RobotStateData
 
 from . import kernels as K
 
-GRAVITY = 9.81
+GRAVITY = desc.GRAVITY
 SIDES = ("l", "r")  # FootContacts order: left toe, left heel, right toe, right heel
 
 

@@ -35,7 +35,6 @@ import numpy as np
 
 from .qp import SOLVED, make_backend
 
-GRAVITY = 9.81
 LEFT, RIGHT = 0, 1  # stance side codes (FootstepPlan.STANCE_LEFT / STANCE_RIGHT)
 
 

@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from .core import LEFT, RIGHT, FootstepPlanner
+from bruce_description.model import GRAVITY
 
-GRAVITY = 9.81
+from .core import LEFT, RIGHT, FootstepPlanner
 
 
 class LipmWalker:

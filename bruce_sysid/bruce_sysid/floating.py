@@ -148,8 +148,8 @@ def simulate_walking(true_model_file: str, duration: float = 30.0, tour=DEFAULT_
 def _rot_t_gravity(q: np.ndarray) -> np.ndarray:
     """R^T g for the Pinocchio base quaternion (x, y, z, w)."""
     x, y, z, w = q[3:7]
-    # the third row of R (world z in the base frame), times -9.81
-    return -9.81 * np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    # the third row of R (world z in the base frame), times -g
+    return -desc.GRAVITY * np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
 
 
 def prepare(rec: FloatingRecording, cutoff_hz: float = 20.0, decimate: int = 10, settle_s: float = 0.06,

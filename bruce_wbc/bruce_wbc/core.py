@@ -36,7 +36,7 @@ from bruce_planner.qp import SOLVED, make_backend
 
 from . import kernels as K
 
-GRAVITY = 9.81
+GRAVITY = desc.GRAVITY
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CONTACTS = (("l", "toe"), ("l", "heel"), ("r", "toe"), ("r", "heel"))
 _ZERO3 = np.zeros(3)

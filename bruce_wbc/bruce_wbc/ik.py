@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from bruce_description import model as desc
+
 from . import kernels as K
 from .core import yaw_matrix
 
@@ -27,8 +29,8 @@ class LegIK:
         self.foot_offset = foot_offset  # ankle-frame rotation of a level foot facing +x
         self.iterations = iterations
         self.damping = damping
-        self.cols = {"r": 6, "l": 11}  # first leg joint column in v
-        self.qidx = {"r": slice(7, 12), "l": slice(12, 17)}  # the leg joints in q
+        self.cols = {s: 6 + sl.start for s, sl in desc.LEG_JOINTS.items()}  # first leg joint column in v
+        self.qidx = {s: slice(7 + sl.start, 7 + sl.stop) for s, sl in desc.LEG_JOINTS.items()}  # leg joints in q
         self._limits = {side: (np.array(model.lowerPositionLimit[qi]), np.array(model.upperPositionLimit[qi]))
                         for side, qi in self.qidx.items()}
         self._previous: dict = {}
