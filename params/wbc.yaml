@@ -42,6 +42,7 @@ bruce_wbc:
     state_timeout_s: 0.05  # no RobotState for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock) -> FAULT [s]
     status_rate_hz: 20.0  # /controller_status rate [Hz] (and at every mode change)
     plan_timeout_s: 0.05  # no FootstepPlan for this long while walking -> FAULT [s]
+    first_plan_timeout_s: 0.5  # WALKING requested and no FootstepPlan for this long (the robot stands on both feet meanwhile): back to STANDING [s]
     fall_tilt: 0.7854  # torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)
     rearm_tilt: 0.35  # a STANDING request re-arms only below this tilt [rad]
     no_contact_timeout: 0.5  # no foot contact for this long -> FALLEN [s]
@@ -49,5 +50,9 @@ bruce_wbc:
     idle_kp: 60.0  # IDLE: joint stiffness holding the stand posture (the BEAR start-up position gain) [N m/rad]
     idle_kd: 1.0  # IDLE: joint damping holding the stand posture [N m s/rad]
     stop_adapt_cutoff_s: 0.05  # stopping without a plan: the capture step's foothold is no longer moved in the last this of the step [s]
+    stop_capture_margin: 0.03  # stopping without a plan: stand only once the DCM lies this far inside the support polygon of both feet, else take another capture step; the capture step also lands the swing foot this far beyond the DCM sideways [m]
+    stop_max_steps: 3  # stopping without a plan: capture steps taken at most after the current one, before standing whatever the DCM
+    stop_step_duration_s: 0.2  # stopping without a plan: the duration of each further capture step [s]
+    stand_dcm_margin: 0.02  # STANDING after a walk holds the CoM above the DCM, brought this far inside the support polygon [m]
     stop_timeout_s: 0.15  # footstep plan stale while walking: the last step must end this long after its planned end, else FAULT [s]
     damping_kd: 1.0  # joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]

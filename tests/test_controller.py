@@ -4,6 +4,7 @@ the fallback when the footstep plan stops while walking, and one command per sta
 import math
 
 import numpy as np
+import pytest
 
 from bruce_bringup.inproc import InprocRunner
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE
@@ -20,10 +21,21 @@ def _walking_runner(seconds: float = 2.0) -> InprocRunner:
     return r
 
 
-def test_a_dead_planner_while_walking_ends_the_step_and_stands_on_both_feet():
-    """Issue 15.10: with the plan stale the controller finishes the current step at the last planned
-    foothold and stands, instead of damping a walking robot (which falls within 0.6 s)."""
+@pytest.mark.parametrize("when", ["mid-step", "just before touchdown"])
+def test_a_dead_planner_while_walking_ends_the_step_and_stands_on_both_feet(when):
+    """Issue 15.10: with the plan stale the controller finishes the current step on a capture step and stands,
+    instead of damping a walking robot (which falls within 0.6 s). Just before a touchdown the plan goes stale only
+    after the foot has landed where the gait wanted it, with the DCM near the front edge of the feet (a walk's
+    touchdown): standing there fell (2 of 12 phases at 0.3 m/s); the controller now takes capture steps of its own
+    until the DCM is inside the feet."""
     r = _walking_runner()
+    if when == "just before touchdown":  # 20 ms before the next touchdown of this (deterministic) run
+        first = r.controller.plan.stance
+        while r.controller.plan.stance == first:
+            r.tick()
+        t_touchdown = r.sim.time
+        r = _walking_runner()
+        r.run_until(t_touchdown - 0.02)
     t_dead = r.sim.time
     r.planner_tick.due = lambda t: False  # the planner dies: no plan from now on
     r.run_until(t_dead + 3.0)
@@ -33,12 +45,30 @@ def test_a_dead_planner_while_walking_ends_the_step_and_stands_on_both_feet():
     assert "stale" in c.reason
     stood = next(t for t, m in r.log.modes if t > t_dead and m == modes.STANDING)
     p = r.wp
-    assert stood - t_dead < p["plan_timeout_s"] + r.planner.p["t_max"] + p["stop_timeout_s"]  # within one step
+    # within the step and the capture steps the controller may add
+    assert stood - t_dead < (p["plan_timeout_s"] + r.planner.p["t_max"] + p["stop_timeout_s"]
+                             + p["stop_max_steps"] * p["stop_step_duration_s"])
     # standing on both feet: both in contact, the torso upright, the CoM settled
     tail = np.asarray(r.log.tilt[-250:])
     assert tail.max() < 10.0
     assert r.est.state.contact["l"] and r.est.state.contact["r"]
     assert math.hypot(*r.est.state.com_vel[0:2]) < 0.05
+
+
+def test_a_walk_waits_first_plan_timeout_s_for_its_first_plan_on_both_feet_then_stands():
+    """A separate planner process learns of WALKING from the controller's status and needs a few tens of ms of the
+    robot's time to send its first plan (more on a loaded machine): not a fault. The robot stands on both feet
+    meanwhile; without any plan it goes back to STANDING after first_plan_timeout_s, upright."""
+    r = InprocRunner()
+    r.run_until(1.0)
+    r.planner_tick.due = lambda t: False  # no planner at all
+    r.start_walking()
+    p, c = r.wp, r.controller
+    r.run_until(1.0 + p["plan_timeout_s"] * 2)
+    assert c.mode == modes.WALKING  # waiting for the first plan, past the running walk's plan timeout
+    r.run_until(1.0 + p["first_plan_timeout_s"] + 0.5)
+    assert c.mode == modes.STANDING and "stale" in c.reason, c.reason
+    assert not r.log.fell and max(r.log.tilt) < 5.0
 
 
 def test_a_step_that_cannot_end_without_the_planner_faults_and_damps():

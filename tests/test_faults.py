@@ -35,15 +35,14 @@ def test_an_extreme_cmd_vel_is_clamped_reported_and_walked(ros_domain, tmp_path)
     assert out.details["cmd_vel_clamped"] > 0 and out.details["cmd_target"].startswith("0.500")
 
 
-@pytest.mark.slow
 def test_a_dead_planner_while_walking_ends_in_standing(ros_domain, tmp_path):
-    """15.10: the planner killed while walking used to mean FAULT, damping and a fall 0.58 s later. Slow (opt-in)
-    because it does not hold yet at every phase of the step the kill lands in (the planner runs beside the
-    lockstep, so the phase varies): measured here, of 10 runs 5 stood, 3 fell about 1 s after stopping on both
-    feet (torso tilt 45 deg), 2 had stopped walking before the kill. The in-process version
-    (tests/test_controller.py) stays in the default suite."""
+    """15.10: the planner killed while walking used to mean FAULT, damping and a fall 0.58 s later. The planner runs
+    beside the lockstep here, so the kill lands at a different phase of the step in every run: this used to stand in
+    5 of 10 runs (3 fell after standing up with the DCM at the edge of the feet; in 2 the first plan of the walk came
+    later than plan_timeout_s). With capture steps until the DCM is inside the feet and the first plan's own
+    timeout: 8 of 8 here. tests/test_controller.py has the phases that failed, in-process."""
     out = _ok(chaos.planner_dies(log_dir=tmp_path))
-    assert out.time_to_safe_s is not None and out.time_to_safe_s < 0.5
+    assert out.time_to_safe_s is not None and out.time_to_safe_s < 0.5, out.details
 
 
 @pytest.mark.flaky(reruns=2)  # the observer may still miss samples on a loaded machine (1 failure seen after the fixes)

@@ -19,6 +19,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from bruce_wbc import modes
+
 FALL_HEIGHT = 0.2  # [m]
 UPRIGHT_TILT_DEG = 30.0
 
@@ -109,7 +111,7 @@ class Graph:
         return self.truth.get("z", 0.0) > FALL_HEIGHT and self.truth.get("tilt", 90.0) < UPRIGHT_TILT_DEG
 
     def standing(self, wall_timeout: float = 120.0) -> bool:
-        return self.spin(wall_timeout, lambda: self.mode() == 1 and self.sim_time() > 0.5)
+        return self.spin(wall_timeout, lambda: self.mode() == modes.STANDING and self.sim_time() > 0.5)
 
     def request(self, mode: int) -> None:
         from bruce_msgs.srv import SetMode
@@ -152,8 +154,8 @@ def future_stamped_command(log_dir=None) -> Outcome:
         g.spin(1.5)  # a fresh diagnostics sample
         d0, w0, s0 = dict(g.sim_diag()), time.monotonic(), g.sim_time()
         n = desc.N_JOINTS
-        cmd = JointCommand(mode=1, name=list(desc.JOINT_NAMES), position=[0.0] * n, velocity=[0.0] * n,
-                           effort=[0.0] * n, kp=[0.0] * n, kd=[0.0] * n)
+        cmd = JointCommand(mode=JointCommand.MODE_DIRECT_FORCE, name=list(desc.JOINT_NAMES), position=[0.0] * n,
+                           velocity=[0.0] * n, effort=[0.0] * n, kp=[0.0] * n, kd=[0.0] * n)
         cmd.header.stamp = Time(sec=int(s0) + 1000, nanosec=0)
         pub.publish(cmd)
         g.spin(3.0)
@@ -162,7 +164,7 @@ def future_stamped_command(log_dir=None) -> Outcome:
         rate = (s1 - s0) / (w1 - w0)
         out.details = {"future_commands_counted": future, "sim_per_wall_after": round(rate, 2),
                        "lockstep_timeouts": int(d1.get("lockstep_timeouts", 0)) - int(d0.get("lockstep_timeouts", 0))}
-        out.ok = future == 1 and g.mode() == 1 and g.upright() and out.details["lockstep_timeouts"] == 0
+        out.ok = future == 1 and g.mode() == modes.STANDING and g.upright() and out.details["lockstep_timeouts"] == 0
         out.observed = (f"{future} rejected as from the future; the sim ran {rate:.2f}x on the controller's "
                         f"commands, still standing")
         out.time_to_safe_s = 0.0
@@ -191,10 +193,10 @@ def paused_controller(pause_s: float = 1.0, log_dir=None) -> Outcome:
         period = 1.0 / float(d1.get("control_rate_hz", 500))
         out.details = {"lockstep_timeouts": timeouts, "sim_time_moved_by_timeouts_s": timeouts * period,
                        "watchdog_trips": trips, "mode_after": g.mode()}
-        out.ok = g.mode() == 1 and g.upright() and trips == 0 and timeouts * period < 0.02
+        out.ok = g.mode() == modes.STANDING and g.upright() and trips == 0 and timeouts * period < 0.02
         out.observed = (f"{timeouts} lockstep timeout(s): the robot's time moved {1e3 * timeouts * period:.0f} ms "
                         f"without it; {trips} watchdog trips; the controller "
-                        f"{'stayed STANDING' if g.mode() == 1 else f'went to mode {g.mode()}'}")
+                        f"{'stayed STANDING' if g.mode() == modes.STANDING else f'went to mode {g.mode()}'}")
         out.time_to_safe_s = 0.0
     finally:
         g.close()
@@ -214,8 +216,8 @@ t_end = time.monotonic() + 10.0
 while pub.get_subscription_count() == 0 and time.monotonic() < t_end:
     time.sleep(0.05)
 k = desc.N_JOINTS
-m = JointCommand(mode=1, name=list(desc.JOINT_NAMES), position=[math.nan] * k, velocity=[0.0] * k,
-                 effort=[0.0] * k, kp=[0.0] * k, kd=[0.0] * k)
+m = JointCommand(mode=JointCommand.MODE_DIRECT_FORCE, name=list(desc.JOINT_NAMES), position=[math.nan] * k,
+                 velocity=[0.0] * k, effort=[0.0] * k, kp=[0.0] * k, kd=[0.0] * k)
 sent, t_end = 0, time.monotonic() + float(sys.argv[1])
 while time.monotonic() < t_end:
     pub.publish(m)
@@ -245,7 +247,7 @@ def invalid_command_flood(seconds: float = 3.0, log_dir=None) -> Outcome:
         out.details = {"sent": sent, "rate_hz": round(sent / seconds), "rejected_counted": rejected,
                        "valid_accepted": accepted, "watchdog_trips": trips,
                        "lockstep_timeouts": int(d1.get("lockstep_timeouts", 0)) - int(d0.get("lockstep_timeouts", 0))}
-        out.ok = g.mode() == 1 and g.upright() and trips == 0
+        out.ok = g.mode() == modes.STANDING and g.upright() and trips == 0
         out.observed = (f"{sent} sent ({sent / seconds:.0f}/s), {rejected} rejected and counted "
                         f"({100.0 * rejected / max(sent, 1):.0f} %), {accepted} valid commands through; "
                         f"{'still standing' if out.ok else 'the robot did not stay standing'}")
@@ -266,22 +268,23 @@ def extreme_cmd_vel(log_dir=None) -> Outcome:
     g = Graph(log_dir=log_dir)
     try:
         assert g.standing(), "never stood"
-        g.request(2)
-        assert g.spin(20.0, lambda: g.mode() == 2), f"never walked: {g.status.reason if g.status else '?'}"
+        g.request(modes.WALKING)
+        assert g.spin(20.0, lambda: g.mode() == modes.WALKING), f"never walked: {g.status.reason if g.status else '?'}"
         pub = g.node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
         fast = Twist()
         fast.linear.x = 100.0
         t_end = g.sim_time() + 6.0
-        while g.sim_time() < t_end and g.mode() == 2:
+        while g.sim_time() < t_end and g.mode() == modes.WALKING:
             pub.publish(fast)
             g.spin(0.02)
         planner = g.diag.get("bruce_planner: planner", {})
         clamped = int(planner.get("cmd_vel_clamped", 0))
         out.details = {"cmd_vel_clamped": clamped, "cmd_target": planner.get("cmd_target"),
                        "max_tilt_deg": round(g.max_tilt, 1), "mode": g.mode()}
-        out.ok = clamped > 0 and g.upright() and g.mode() == 2
+        out.ok = clamped > 0 and g.upright() and g.mode() == modes.WALKING
         out.observed = (f"clamped {clamped} times to ({planner.get('cmd_target')}); "
-                        f"{'walking' if g.mode() == 2 else f'mode {g.mode()}'}, max tilt {g.max_tilt:.1f} deg")
+                        f"{'walking' if g.mode() == modes.WALKING else f'mode {g.mode()}'}, "
+                        f"max tilt {g.max_tilt:.1f} deg")
     finally:
         g.close()
     return out
@@ -293,8 +296,8 @@ def planner_dies(log_dir=None) -> Outcome:
     g = Graph(compose=False, log_dir=log_dir)
     try:
         assert g.standing(), "never stood"
-        g.request(2)
-        assert g.spin(20.0, lambda: g.mode() == 2), f"never walked: {g.status.reason if g.status else '?'}"
+        g.request(modes.WALKING)
+        assert g.spin(20.0, lambda: g.mode() == modes.WALKING), f"never walked: {g.status.reason if g.status else '?'}"
         from geometry_msgs.msg import Twist
 
         from bruce_description.ros_runtime import reliable_qos
@@ -308,13 +311,14 @@ def planner_dies(log_dir=None) -> Outcome:
             g.spin(0.02)
         t_kill = g.sim_time()
         g.kill("planner")
-        g.spin(60.0, lambda: g.mode() not in (2, None))
+        g.spin(60.0, lambda: g.mode() not in (modes.WALKING, None))
         t_safe = next((t for t, m, _r in g.modes if t >= t_kill and m != 2), None)
         g.spin_sim(1.5)
         out.details = {"modes_after": [(round(t, 3), m, r) for t, m, r in g.modes if t >= t_kill],
-                       "max_tilt_deg": round(g.max_tilt, 1)}
-        out.ok = g.mode() == 1 and g.upright()
-        out.observed = (f"{'STANDING' if g.mode() == 1 else f'mode {g.mode()}'} "
+                       "modes_before": [(round(t, 3), m, r) for t, m, r in g.modes if t < t_kill][-3:],
+                       "t_kill": round(t_kill, 3), "max_tilt_deg": round(g.max_tilt, 1)}
+        out.ok = g.mode() == modes.STANDING and g.upright()
+        out.observed = (f"{'STANDING' if g.mode() == modes.STANDING else f'mode {g.mode()}'} "
                         f"({g.status.reason if g.status else '?'}), max tilt {g.max_tilt:.1f} deg")
         out.time_to_safe_s = None if t_safe is None else round(t_safe - t_kill, 3)
     finally:

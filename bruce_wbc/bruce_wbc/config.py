@@ -65,6 +65,8 @@ WBC_PARAMS = (
           max=1000.0),
     Param("plan_timeout_s", "float", 0.05, "no FootstepPlan for this long while walking -> FAULT [s]", min=0.001,
           max=10.0),
+    Param("first_plan_timeout_s", "float", 0.5, "WALKING requested and no FootstepPlan for this long (the "
+          "robot stands on both feet meanwhile): back to STANDING [s]", min=0.001, max=10.0),
     Param("fall_tilt", "float", 0.7854, "torso tilt beyond this -> FALLEN [rad] (the vendor: 45 deg)", min=0.1,
           max=3.0),
     Param("rearm_tilt", "float", 0.35, "a STANDING request re-arms only below this tilt [rad]", min=0.0, max=3.0),
@@ -76,6 +78,15 @@ WBC_PARAMS = (
     *REACH_PARAMS,  # the stopping step stays within the legs' reach
     Param("stop_adapt_cutoff_s", "float", 0.05, "stopping without a plan: the capture step's foothold is no longer "
           "moved in the last this of the step [s]", min=0.0, max=1.0),
+    Param("stop_capture_margin", "float", 0.03, "stopping without a plan: stand only once the DCM lies this far "
+          "inside the support polygon of both feet, else take another capture step; the capture step also lands "
+          "the swing foot this far beyond the DCM sideways [m]", min=0.0, max=0.1),
+    Param("stop_max_steps", "int", 3, "stopping without a plan: capture steps taken at most after the current "
+          "one, before standing whatever the DCM", min=0, max=10),
+    Param("stop_step_duration_s", "float", 0.2, "stopping without a plan: the duration of each further capture "
+          "step [s]", min=0.05, max=1.0),
+    Param("stand_dcm_margin", "float", 0.02, "STANDING after a walk holds the CoM above the DCM, brought this far "
+          "inside the support polygon [m]", min=0.0, max=0.1),
     Param("stop_timeout_s", "float", 0.15, "footstep plan stale while walking: the last step must end this long "
           "after its planned end, else FAULT [s]", min=0.0, max=5.0),
     Param("damping_kd", "float", 1.0, "joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]", min=0.0,

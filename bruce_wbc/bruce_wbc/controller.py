@@ -27,13 +27,14 @@ import numpy as np
 
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
+from bruce_planner.qp import SOLVED
 
-from . import modes
+from . import modes, support
 from .core import WbcReference, WholeBodyController, yaw_matrix
 from .ik import LegIK
 from .walking import SIDE, WalkingReference
 
-LEGS = {"r": slice(0, 5), "l": slice(5, 10)}  # leg joints in JOINT_NAMES order
+LEGS = desc.LEG_JOINTS  # leg joints in JOINT_NAMES order
 
 
 @dataclass
@@ -42,7 +43,7 @@ class ControlOutput:
     mode: int  # controller mode after this tick (ControllerStatus.MODE_*)
     mode_changed: bool
     reason: str
-    qp_status: int  # 1 = solved, 0 = no QP this tick (not balancing)
+    qp_status: int  # SOLVED (1) = solved, 0 = no QP this tick (not balancing)
     qp_us: float
     tick_us: float  # this tick: model update + QP + swing trajectory + IK + command
     swing_err: float | None  # |ankle reference - ankle| of the swing foot [m], walking only
@@ -73,6 +74,10 @@ class Controller:
         self.swing_err: float | None = None
         self.stopping = False  # the plan went stale while walking: finishing the step on the last plan
         self._stop_target_set = False
+        self.stop_steps = 0  # capture steps the controller took on its own while stopping
+        self._stop_start = -math.inf  # when the plan was found stale
+        self.sole_ids = {sd: self.robot.frame_id(desc.SOLE_FRAMES[sd]) for sd in desc.SIDES}
+        self._stand_at_dcm = False  # the next standing reference holds the CoM above the DCM (after a walk)
         self.qp_failures = 0
         self.qp_status = 0
         self.qp_us = 0.0
@@ -139,10 +144,15 @@ class Controller:
         self.qp_status, self.qp_us, self.swing_err = 0, 0.0, None
         self.swing_cmd = None
         balancing = s.valid and mode_before in (modes.STANDING, modes.WALKING)
-        plan_age = t - max(self.plan_time, self.walk_start)  # grace for the first plan after WALKING
-        if mode_before == modes.WALKING and plan_age > p["plan_timeout_s"] and not self.stopping:
+        plan_age = t - max(self.plan_time, self.walk_start)
+        # before the first plan of a walk the robot still stands on both feet: the planner (told by our status)
+        # gets first_plan_timeout_s to start, then every plan must follow the last within plan_timeout_s
+        timeout = p["plan_timeout_s"] if self.plan_time >= self.walk_start else p["first_plan_timeout_s"]
+        if mode_before == modes.WALKING and plan_age > timeout and not self.stopping:
             self.stopping = True  # finish this step on a capture step, then stand
             self._stop_target_set = False
+            self.stop_steps = 0
+            self._stop_start = t
             if self.plan is not None:
                 self.plan = dataclasses.replace(self.plan)  # our copy: the capture step changes its foothold
             m.request(modes.STANDING)
@@ -152,7 +162,8 @@ class Controller:
             core.set_state(s.base_pos, s.base_rot, s.base_linvel, s.base_angvel, s.q, s.dq)
             heading = s.heading
             if self.stand_ref is None:
-                self.stand_ref = self._standing_reference(heading)
+                self.stand_ref = self._standing_reference(heading, s.dcm if self._stand_at_dcm else None)
+                self._stand_at_dcm = False
             ref = self.stand_ref
             if mode_before == modes.WALKING and self.plan is not None and self.plan_time >= self.walk_start:
                 if self.stopping:
@@ -160,26 +171,34 @@ class Controller:
                 ref = self._walking_reference(t, heading)
             out = core.solve(ref)
             self.qp_us, self.qp_status = out.solve_time_us, out.status
-            qp_ok = out.status == 1
+            qp_ok = out.status == SOLVED
             if qp_ok:
                 self.last_tau = out.tau
                 self.last_forces = out.forces  # (4, 3) toe/heel, left then right: for diagnostics
             else:
                 self.qp_failures += 1
         touchdown = self.touchdown_seen or (self.stopping and self._fallback_touchdown(s, t))
+        if touchdown and self.stopping and balancing and self.plan is not None and not self._captured(s) \
+                and self.stop_steps < p["stop_max_steps"]:
+            self._start_capture_step(s, t)  # the DCM is not inside the feet yet: one more step, then look again
+            touchdown = False
         cv = s.com_vel
         mode = m.step(modes.Inputs(
             time=t, state_valid=s.valid, state_age=0.0, tilt=s.tilt, any_contact=s.contact["l"] or s.contact["r"],
             com_speed=math.hypot(float(cv[0]), float(cv[1])),
-            plan_age=-math.inf if self.stopping else plan_age, qp_ok=qp_ok, touchdown=touchdown,
+            # the controller's own stale-plan handling (stopping, or the first plan's grace) comes first
+            plan_age=-math.inf if self.stopping or self.plan_time < self.walk_start else plan_age, qp_ok=qp_ok,
+            touchdown=touchdown,
             stop_overrun=self.stopping and self._stop_overrun(t)))
         self.touchdown_seen = False
         changed = mode != mode_before
         if changed:
             if mode == modes.STANDING:
                 self.stand_ref = None  # a new standing reference from the next state
+                self._stand_at_dcm = mode_before == modes.WALKING  # stop where the DCM says the CoM comes to rest
                 if self.stopping:
-                    m.reason = "standing: the footstep plan went stale while walking (stopped on both feet)"
+                    extra = f", after {self.stop_steps} more capture step(s)" if self.stop_steps else ""
+                    m.reason = f"standing: the footstep plan went stale while walking (stopped on both feet{extra})"
             if mode == modes.WALKING:
                 self.walk_start = t
                 self.plan = None
@@ -193,9 +212,15 @@ class Controller:
                              (time.perf_counter() - t0) * 1e6, self.swing_err)
 
     # references ------------------------------------------------------------------
-    def _standing_reference(self, heading: float) -> WbcReference:
+    def _standing_reference(self, heading: float, dcm=None) -> WbcReference:
+        """Both feet; the CoM above the middle of the contact points or, after a walk (``dcm`` given), above the
+        DCM brought ``stand_dcm_margin`` inside the support polygon: where the CoM comes to rest with the CoP at the
+        DCM, so that stopping takes no CoP excursion (an off-centre DCM near the polygon's edge has none left)."""
         core = self.core
-        feet = np.mean([core.data.oMf[f].translation for f in core.contact_ids], axis=0)
+        pts = np.array([core.data.oMf[f].translation for f in core.contact_ids])
+        feet = pts.mean(axis=0)
+        if dcm is not None:
+            feet[0:2] = support.inset_point(dcm, support.convex_hull(pts), self.p["stand_dcm_margin"])
         return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p["stand_com_height"]]), np.zeros(3),
                             yaw_matrix(heading), {"l": True, "r": True})
 
@@ -214,10 +239,11 @@ class Controller:
         return ref
 
     def _capture_step(self, s, t: float) -> None:
-        """The stopping fallback's foothold: where the DCM will be at the step's planned end (LIPM about the stance
-        foot, eq. 4: xi(T) = p0 + (xi - p0) e^(omega (T - t))), inside the legs' reach on the swing side, with a
-        zero velocity command: the robot lands on its capture point and stands. No longer moved in the last
-        stop_adapt_cutoff_s of the step."""
+        """The stopping fallback's foothold: the swing sole centre where the DCM will be at the step's planned end
+        (LIPM about the stance foot, eq. 4: xi(T) = p0 + (xi - p0) e^(omega (T - t))), moved stop_capture_margin
+        further out sideways, so that the DCM lands inside the two feet, not on the new foot's edge (a line foot has
+        no width); inside the legs' reach on the swing side, with a zero velocity command. No longer moved in the
+        last stop_adapt_cutoff_s of the step."""
         plan, p = self.plan, self.p
         t_end = plan.phase_start + plan.duration
         if t_end - t < p["stop_adapt_cutoff_s"] and self._stop_target_set:
@@ -232,12 +258,32 @@ class Controller:
         lim = p["step_length_max"]
         dx = min(lim, max(-lim, dx))
         side = 1.0 if SIDE[plan.stance] == "r" else -1.0  # the swing foot's side (left of a right stance: +y)
-        dy = side * min(p["step_width_max"], max(p["step_width_min"], side * dy))
+        dy = side * min(p["step_width_max"], max(p["step_width_min"], side * dy + p["stop_capture_margin"]))
         fh = np.array(plan.footholds, dtype=float)
         fh[0, 0], fh[0, 1] = p0[0] + c * dx - sn * dy, p0[1] + sn * dx + c * dy
         plan.footholds = fh
         plan.command = np.zeros(3)
         self._stop_target_set = True
+
+    def _captured(self, s) -> bool:
+        """The DCM lies stop_capture_margin inside the support polygon of both feet (the contact points of the
+        model updated this tick): the CoP has room to stop the CoM, and the robot can stand."""
+        pts = np.array([self.core.data.oMf[f].translation for f in self.core.contact_ids])
+        return support.signed_distance(s.dcm, support.convex_hull(pts)) >= self.p["stop_capture_margin"]
+
+    def _start_capture_step(self, s, t: float) -> None:
+        """One more step of the stopping fallback, on the controller's own plan: the foot that just landed is the
+        stance foot, the other one swings to the capture foothold (``_capture_step``) in stop_step_duration_s."""
+        plan = self.plan
+        landed = "r" if SIDE[plan.stance] == "l" else "l"
+        sole = self.core.data.oMf[self.sole_ids[landed]].translation.copy()
+        self.plan = dataclasses.replace(
+            plan, stance=next(k for k, v in SIDE.items() if v == landed), phase_start=t, elapsed=0.0,
+            duration=self.p["stop_step_duration_s"], stance_foot=sole, footholds=np.array(plan.footholds, dtype=float),
+            touchdown=False, command=np.zeros(3))
+        self.stop_steps += 1
+        self._stop_target_set = False
+        self._capture_step(s, t)
 
     def _fallback_touchdown(self, s, t: float) -> bool:
         """Without a planner: the step on the last plan ends when the swing foot touches after its apex."""
@@ -249,7 +295,7 @@ class Controller:
 
     def _stop_overrun(self, t: float) -> bool:
         plan = self.plan
-        end = (plan.phase_start + plan.duration) if plan is not None else self.walk_start
+        end = (plan.phase_start + plan.duration) if plan is not None else self._stop_start  # no step to finish
         return t > end + self.p["stop_timeout_s"]
 
     # the command -------------------------------------------------------------------
