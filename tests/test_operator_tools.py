@@ -74,7 +74,6 @@ def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
 
 
 @pytest.mark.ros
-@pytest.mark.slow  # opt-in for now: fails in full fresh-clone runs here (4 in a row, reruns too), passes alone
 def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -87,9 +86,11 @@ def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tm
             diag[st.name] = {kv.key: kv.value for kv in st.values} | {"_msg": st.message}
 
     rclpy_node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, reliable_qos(10))
+    # the launcher's output goes to a file: a pipe read only at the end can fill and block the launcher
+    log = open(tmp_path / "launch.log", "w")  # noqa: SIM115 - closed in finally
     proc = subprocess.Popen([sys.executable, "-m", "bruce_bringup.cli", "launch", "fake-hw", "--hold",
                              "--fake-dir", str(tmp_path / "fake"), "--duration", "120"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                            stdout=log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
         def bus():
             return diag.get("bruce_bear_driver: bus", {})
@@ -100,7 +101,13 @@ def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tm
         assert spin_until(rclpy_node, lambda: int(bus().get("cycles", 0)) > c0 + 500, 10.0), bus()  # it keeps cycling
     finally:
         os.killpg(proc.pid, signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
+        try:
+            proc.wait(timeout=60)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            log.close()
+    out = (tmp_path / "launch.log").read_text()
     assert proc.returncode == 0, out[-2000:]
     assert "stopped {" in out and "'bear_driver': 0" in out, out[-2000:]
 

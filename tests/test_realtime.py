@@ -10,7 +10,9 @@ from bruce_bringup.graph import GraphOptions, graph_specs
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 
 
-@pytest.mark.slow  # opt-in for now: fails in full fresh-clone runs here (4 in a row, reruns too), passes alone
+# Real time on 2 cores: a machine busy with something else beside the suite can make it miss (a stale state), so one
+# rerun; it passed in every full fresh-clone suite run of session 6 here (see docs/testing.md).
+@pytest.mark.flaky(reruns=1)
 def test_the_real_time_graph_stands_and_walks_on_cmd_vel(ros_domain, tmp_path):
     r = drive(graph_specs(GraphOptions(profile="sim", lockstep=False)), stand_s=10.0, walk_s=20.0,
               cmd=(0.2, 0.0, 0.0), log_dir=tmp_path / "logs")

@@ -224,13 +224,14 @@ def _alive(pids) -> set[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree from /proc")
-@pytest.mark.slow  # opt-in for now: fails in the full fresh-clone suite here (4 runs in a row), passes alone
 @pytest.mark.parametrize("target", ["driver", "process group"])
 def test_ctrl_c_stops_the_workers_and_leaves_no_process_behind(tmp_path, target):
     marker = tmp_path / "running"
     marker.mkdir()
+    # the driver's output goes to a file: a pipe read only at the end can fill and block it (Dask logs a lot)
+    log = open(tmp_path / "driver.log", "w")  # noqa: SIM115 - closed below
     proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(marker), str(BLOCK_S)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                            stdout=log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
         running = wait_until(lambda: len(os.listdir(marker)) >= 2 and os.listdir(marker), START_TIMEOUT_S,
                              "two tasks running")
@@ -241,10 +242,12 @@ def test_ctrl_c_stops_the_workers_and_leaves_no_process_behind(tmp_path, target)
             proc.send_signal(signal.SIGINT)
         else:  # a terminal's Ctrl-C: the whole foreground process group
             os.killpg(proc.pid, signal.SIGINT)
-        out, _ = proc.communicate(timeout=STOP_TIMEOUT_S)
+        proc.wait(timeout=STOP_TIMEOUT_S)
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.communicate()
+            proc.wait()
+        log.close()
+    out = (tmp_path / "driver.log").read_text()
     assert proc.returncode == sweep.EXIT_INTERRUPTED, out
     wait_until(lambda: not _alive(tree), GONE_TIMEOUT_S, f"the driver's processes {_alive(tree)} to be gone")
