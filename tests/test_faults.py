@@ -5,6 +5,8 @@ import pytest
 
 from bruce_bringup import chaos
 
+from .conftest import PARAMS
+
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
 
 
@@ -41,8 +43,17 @@ def test_a_dead_planner_while_walking_ends_in_standing(ros_domain, tmp_path):
     5 of 10 runs (3 fell after standing up with the DCM at the edge of the feet; in 2 the first plan of the walk came
     later than plan_timeout_s). With capture steps until the DCM is inside the feet and the first plan's own
     timeout: 8 of 8 here. tests/test_controller.py has the phases that failed, in-process."""
+    from bruce_description.params import load_node_params
+    from bruce_planner.config import NODE_NAME as PLANNER
+    from bruce_planner.config import PLANNER_PARAMS
+    from bruce_wbc.config import NODE_NAME, WBC_PARAMS
+
     out = _ok(chaos.planner_dies(log_dir=tmp_path))
-    assert out.time_to_safe_s is not None and out.time_to_safe_s < 0.5, out.details
+    p = load_node_params(NODE_NAME, WBC_PARAMS, PARAMS / "wbc.yaml")
+    t_max = load_node_params(PLANNER, PLANNER_PARAMS, PARAMS / "planner.yaml")["t_max"]
+    # standing within the current step and the capture steps the controller may add
+    bound = p["plan_timeout_s"] + t_max + p["stop_timeout_s"] + p["stop_max_steps"] * p["stop_step_duration_s"]
+    assert out.time_to_safe_s is not None and out.time_to_safe_s < bound, out.details
 
 
 @pytest.mark.flaky(reruns=2)  # the observer may still miss samples on a loaded machine (1 failure seen after the fixes)
