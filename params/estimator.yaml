@@ -24,4 +24,5 @@ bruce_estimator:
     min_com_height: 0.1  # lower bound of the CoM height used for omega [m]
     odom_decimation: 10  # publish /odom every N published estimates
     composed_state_rate_hz: 100.0  # in bruce-control (the controller in the same process takes every estimate) /robot_state is published at this rate of the robot's time, on its multiples; a stand-alone estimator publishes every estimate [Hz]
+    sensor_qos_reliable: false  # read /joint_states, /imu and /foot_contacts reliably: the sim's lockstep, where every sample counts (the launcher sets it for the sim). False: best effort, which takes the hardware's best-effort sensor streams (a reliable writer blocked the BEAR bus thread for up to 336 ms) and a reliable writer too
     sync_inputs_by_stamp: false  # pair a joint state with the IMU and foot-switch samples of the same stamp (held until they arrive, or until the next joint state): the sim stamps the three with its tick, so its estimates do not depend on the order DDS delivers them in (lockstep is repeatable to the bit); the launcher sets it for the sim. False: the latest samples (the hardware's sources have their own clocks)

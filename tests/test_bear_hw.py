@@ -92,7 +92,7 @@ def test_driver_and_sensor_nodes_run_reject_bad_commands_and_damp_on_sigint(rclp
     from sensor_msgs.msg import Imu, JointState
 
     from bruce_description import model as desc
-    from bruce_description.ros_runtime import reliable_qos
+    from bruce_description.ros_runtime import reliable_qos, sensor_qos
     from bruce_msgs.msg import FootContacts, JointCommand
 
     node = rclpy_node
@@ -103,9 +103,9 @@ def test_driver_and_sensor_nodes_run_reject_bad_commands_and_damp_on_sigint(rclp
     board.thread.start()
     try:
         js, imu, contacts, diag = [], [], [], []
-        node.create_subscription(JointState, "joint_states", js.append, reliable_qos())
-        node.create_subscription(Imu, "imu", imu.append, reliable_qos())
-        node.create_subscription(FootContacts, "foot_contacts", contacts.append, reliable_qos())
+        node.create_subscription(JointState, "joint_states", js.append, sensor_qos(100))  # hardware: best effort
+        node.create_subscription(Imu, "imu", imu.append, sensor_qos(100))
+        node.create_subscription(FootContacts, "foot_contacts", contacts.append, sensor_qos(100))
         node.create_subscription(DiagnosticArray, "/diagnostics", diag.append, reliable_qos(10))
         driver = node_process("bruce_bear_driver.node", PARAMS / "bear_driver.yaml", "-p", f"port:={server.port}",
                               "-p", "diagnostics_rate_hz:=20.0", "-p", "command_timeout_s:=3.0",
@@ -189,7 +189,7 @@ def test_driver_and_sensor_nodes_on_the_fake_robot(rclpy_node, node_process, tmp
     from sensor_msgs.msg import Imu, JointState
 
     from bruce_description import model as desc
-    from bruce_description.ros_runtime import reliable_qos
+    from bruce_description.ros_runtime import reliable_qos, sensor_qos
     from bruce_msgs.msg import FootContacts, JointCommand
 
     node = rclpy_node
@@ -198,9 +198,9 @@ def test_driver_and_sensor_nodes_on_the_fake_robot(rclpy_node, node_process, tmp
     try:
         assert spin_until(node, lambda: (tmp_path / "sensors").exists(), 30.0), "the fake robot did not start"
         js, imu, contacts, diag = [], [], [], []
-        node.create_subscription(JointState, "joint_states", lambda m: js.append(time.monotonic()), reliable_qos())
-        node.create_subscription(Imu, "imu", imu.append, reliable_qos())
-        node.create_subscription(FootContacts, "foot_contacts", contacts.append, reliable_qos())
+        node.create_subscription(JointState, "joint_states", lambda m: js.append(time.monotonic()), sensor_qos(100))
+        node.create_subscription(Imu, "imu", imu.append, sensor_qos(100))
+        node.create_subscription(FootContacts, "foot_contacts", contacts.append, sensor_qos(100))
         node.create_subscription(DiagnosticArray, "/diagnostics", diag.append, reliable_qos(10))
         driver = node_process("bruce_bear_driver.node", PARAMS / "bear_driver.yaml", "-p",
                               f"port:={tmp_path / 'bear'}", "-p", "diagnostics_rate_hz:=50.0",

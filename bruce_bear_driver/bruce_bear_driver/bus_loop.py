@@ -12,6 +12,8 @@ from __future__ import annotations
 import threading
 import time
 
+from bruce_description.state import GapMeter
+
 
 class BusLoop:
     def __init__(self, driver, lock: threading.Lock, bus_rate_hz: float, publish_rate_hz: float, publish,
@@ -25,6 +27,10 @@ class BusLoop:
         self.clock = clock
         self.sleep = sleep
         self.published = 0
+        self.publish_gaps = GapMeter(clock)  # the longest time between two joint-state publishes
+        # where a long gap goes (each the longest since the last take_stalls()): waiting for the lock the
+        # command callback holds, in publish (rclpy, the GIL), and sleeping past the next cycle's time
+        self.stalls = {"lock_wait_ms_max": 0.0, "publish_ms_max": 0.0, "sleep_overshoot_ms_max": 0.0}
         self.overruns = 0
         self.error: str | None = None
         self._stop = threading.Event()
@@ -42,13 +48,17 @@ class BusLoop:
         n = 0
         try:
             while not self._stop.is_set() and (max_cycles is None or n < max_cycles):
+                t_lock = self.clock()
                 with self.lock:
+                    self._stall("lock_wait_ms_max", self.clock() - t_lock)
                     reading = self.driver.cycle()
                 n += 1
                 now = self.clock()
                 if reading is not None and now >= next_pub - half:
                     self.publish(reading)
                     self.published += 1
+                    self.publish_gaps.tick()
+                    self._stall("publish_ms_max", self.clock() - now)
                     next_pub += self.publish_period
                     if next_pub < now - half:  # a stall: do not publish a burst to catch up
                         next_pub = now + self.publish_period
@@ -56,6 +66,7 @@ class BusLoop:
                 delay = next_t - self.clock()
                 if delay > 0:
                     self.sleep(delay)
+                    self._stall("sleep_overshoot_ms_max", self.clock() - next_t)
                 else:
                     self.overruns += 1
                     next_t = self.clock()  # overrun: do not try to catch up
@@ -69,6 +80,17 @@ class BusLoop:
             except Exception as exc2:  # noqa: BLE001 - the bus itself may be gone
                 if self.log_error is not None:
                     self.log_error(f"damping after the failure could not be written: {exc2!r}")
+
+    def _stall(self, key: str, dt_s: float) -> None:
+        if 1e3 * dt_s > self.stalls[key]:
+            self.stalls[key] = 1e3 * dt_s
+
+    def take_stalls(self) -> dict:
+        """The longest lock wait, publish and sleep overshoot [ms] since the last call; starts a new window."""
+        out = dict(self.stalls)
+        for k in self.stalls:
+            self.stalls[k] = 0.0
+        return out
 
     def stop(self, timeout_s: float) -> bool:
         """Stop and join; True if the thread has ended."""

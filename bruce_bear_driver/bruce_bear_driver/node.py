@@ -80,7 +80,8 @@ class BearDriverNode:
         versions = sorted({f"{i.get('version', 0):#010x}" for i in self.driver.motor_info.values()})
         self.log.info(f"BEAR bus on {p['port']} at {p['baud']} baud: {len(self.driver.ids)} motors answer "
                       f"(firmware {', '.join(versions)}), {self.driver.state}")
-        self.pub_js = n.create_publisher(JointState, "joint_states", reliable_qos())
+        # best effort: a reliable writer's publish blocked this bus thread for 74-336 ms waiting for acknowledgements
+        self.pub_js = n.create_publisher(JointState, "joint_states", ros_runtime.sensor_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
         n.create_subscription(JointCommand, "joint_commands", self._on_command, reliable_qos())
         n.create_service(Trigger, "driver/arm", self._on_arm)
@@ -126,6 +127,9 @@ class BearDriverNode:
                 "unexpected_replies": bs.unexpected, "stale_replies": bs.stale, "write_timeouts": bs.write_timeouts,
                 "write_failures": bs.write_failures, "overruns": self.loop.overruns,
                 "cycle_us_p50": f"{np.percentile(cyc, 50):.0f}", "cycle_us_p99": f"{np.percentile(cyc, 99):.0f}",
+                "cycle_us_max": f"{cyc.max():.0f}",
+                "publish_gap_ms_max": f"{1e3 * self.loop.publish_gaps.take():.1f}",  # since the last report
+                **{k: f"{v:.1f}" for k, v in self.loop.take_stalls().items()},
                 "clamped_current": st.clamped_current, "clamped_velocity": st.clamped_velocity,
                 "limit_events": st.limit_events, "rejected_commands": self.rejected,
                 "last_rejection": self.last_rejection, "wire_time_floor_us": f"{self.wire_floor_us:.0f}"}

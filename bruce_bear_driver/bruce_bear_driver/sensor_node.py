@@ -37,8 +37,9 @@ class SensorBoardNode:
         self.log = n.get_logger()
         self.p = p = declare_and_load(n, SENSOR_PARAMS)
         self.port = open_port(p["port"], p["baud"], p["read_timeout_s"], p["port_wait_s"])
-        self.pub_imu = n.create_publisher(Imu, "imu", reliable_qos())
-        self.pub_contacts = n.create_publisher(FootContacts, "foot_contacts", reliable_qos())
+        # sensor streams from a hardware loop: best effort, so that a slow reader never blocks the board's loop
+        self.pub_imu = n.create_publisher(Imu, "imu", ros_runtime.sensor_qos())
+        self.pub_contacts = n.create_publisher(FootContacts, "foot_contacts", ros_runtime.sensor_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
         self.msg_imu = Imu()
         self.msg_imu.header.frame_id = p["frame_id"]

@@ -75,12 +75,16 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
     # Pinned, the lockstep sim ran 1.6x real time and an observer in Python (the tests' recorder, ~0.5 ms
     # per message) lost 25-35 % of the 100 Hz samples; the planner in its own process fell behind too.
     unpin = _p("cpu_affinity", sorted(os.sched_getaffinity(0))) if o.lockstep and not hw else []
-    # The sim stamps a tick's joint states, IMU and foot switches alike: the estimator pairs them by stamp
-    sync = [] if hw else ["-p", "bruce_estimator:sync_inputs_by_stamp:=true"]
+    # The sim stamps a tick's joint states, IMU and foot switches alike: the estimator pairs them by stamp, and
+    # reads them reliably (lockstep counts on every sample; the hardware's sensor streams are best effort)
+    sync = [] if hw else ["-p", "bruce_estimator:sync_inputs_by_stamp:=true",
+                          "-p", "bruce_estimator:sensor_qos_reliable:=true"]
     ctrl = unpin + sync + _params_args(o.controller_params) + extra
     specs: list[NodeSpec] = _viz_specs(o, params_dir, sim_time)
     if o.hold:
-        specs.append(node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=sim_time, ros_args=extra))
+        hold_args = extra if hw else ["-p", "bruce_hold:sensor_qos_reliable:=true"] + extra
+        specs.append(node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=sim_time,
+                               ros_args=hold_args))
         specs.append(node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=sim_time,
                                ros_args=ctrl))
     else:

@@ -19,6 +19,10 @@ NODE_NAME = "bruce_hold"
 HOLD_PARAMS = (
     Param("kp", "float", 60.0, "joint stiffness [N m/rad] (BEAR position-mode start-up gain)", min=0.0, max=500.0),
     Param("kd", "float", 1.0, "joint damping [N m s/rad]", min=0.0, max=20.0),
+    Param("sensor_qos_reliable", "bool", False,
+          "read /joint_states reliably: the sim's lockstep, where every sample counts "
+          "(the launcher sets it for the sim). False: best effort, which takes the hardware's best-effort sensor "
+          "streams (a reliable writer blocked the BEAR bus thread for up to 336 ms) and a reliable writer too"),
 )
 
 
@@ -69,7 +73,8 @@ def main(argv=None) -> int:
         cmd.header.stamp = msg.header.stamp
         pub.publish(cmd)
 
-    node.create_subscription(JointState, "joint_states", on_state, _qos())
+    node.create_subscription(JointState, "joint_states", on_state,
+                             _qos() if p["sensor_qos_reliable"] else ros_runtime.sensor_qos())
     return ros_runtime.run_node(node, stop)
 
 

@@ -21,7 +21,7 @@ class TopicMonitor:
     def __init__(self, node, topics: dict = TOPICS):
         import importlib
 
-        from bruce_description.ros_runtime import reliable_qos as _qos
+        from bruce_description.ros_runtime import sensor_qos as _qos  # best effort: matches every writer
 
         self.node = node
         self.counts = {t: 0 for t in topics}
@@ -37,12 +37,12 @@ class TopicMonitor:
     def add(self, topic: str, type_spec) -> None:
         import importlib
 
-        from bruce_description.ros_runtime import reliable_qos
+        from bruce_description.ros_runtime import sensor_qos
 
         module, name = type_spec
         self.counts[topic], self.window[topic], self.rates[topic] = 0, 0, 0.0
         cls = getattr(importlib.import_module(module), name)
-        self.node.create_subscription(cls, topic, self._make_cb(topic), reliable_qos())
+        self.node.create_subscription(cls, topic, self._make_cb(topic), sensor_qos())
 
     def sim_time(self) -> float:
         c = self.last.get("/clock")

@@ -178,6 +178,15 @@ def reliable_qos(depth: int = 100):
     return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def sensor_qos(depth: int = 10):
+    """Best-effort, keep-last QoS: a sensor stream published from a hardware loop. Its writer never waits for a
+    reader's acknowledgement (a reliable one blocked the BEAR bus thread's publish for up to 336 ms here); a
+    best-effort reader takes it, and a reliable writer (the sim's) too."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
 def check_parameters(nodes: dict, argv=None) -> str | None:
     """The parameter files and -p overrides of this process checked against its nodes' schemas
     (name -> schema; bruce_description.params.check_parameter_sources): the one-line error, or None."""

@@ -131,6 +131,29 @@ def state_to_msg(s: RobotStateData, msg) -> None:
     msg.omega = float(s.omega)
 
 
+class GapMeter:
+    """The longest gap between successive events since the last ``take()`` [s], on a monotonic clock: a stall
+    detector for /diagnostics (a stream's rate hides a 60 ms hole; its longest gap does not)."""
+
+    def __init__(self, clock=None):
+        import time
+
+        self.clock = clock or time.monotonic
+        self.last: float | None = None
+        self.max = 0.0
+
+    def tick(self) -> None:
+        now = self.clock()
+        if self.last is not None and now - self.last > self.max:
+            self.max = now - self.last
+        self.last = now
+
+    def take(self) -> float:
+        """The longest gap since the previous call (0 before two events), and start a new window."""
+        m, self.max = self.max, 0.0
+        return m
+
+
 class RateGate:
     """Decimation on the robot's time: ``due(t)`` is true once per period, at the first time on or after each
     multiple of the period (so decimated streams of several nodes share their stamps, e.g. at 10 ms)."""

@@ -18,7 +18,7 @@ import numpy as np
 from bruce_description import cdr, ros_runtime
 from bruce_description import model as desc
 from bruce_description.params import declare_and_load
-from bruce_description.state import RateGate, stamp_seconds, state_to_msg
+from bruce_description.state import GapMeter, RateGate, stamp_seconds, state_to_msg
 
 from .config import ESTIMATOR_PARAMS, NODE_NAME
 from .core import ComplementaryEstimator, EstimatorSample
@@ -58,15 +58,18 @@ class EstimatorNode:
         self._pending = None  # sync_inputs_by_stamp: a joint state waiting for its stamp's IMU / foot switches
         self.last_input_time: float | None = None
         self.count = 0
+        self.joint_gaps = GapMeter()  # the longest wall-clock time between two joint states received
         self.tick_us: deque = deque(maxlen=TICKS_KEPT)
         self.pub_state = n.create_publisher(RobotState, "robot_state", _qos())
         self.pub_odom = n.create_publisher(Odometry, "odom", _qos(10))
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))
         # raw subscriptions: the fields are read from the CDR bytes (bruce_description.cdr), not converted into
         # Python messages (saves 10-40 us a message); an unexpected layout falls back to rclpy's conversion
-        n.create_subscription(Imu, "imu", self._on_imu_raw, _qos(), raw=True)
-        n.create_subscription(FootContacts, "foot_contacts", self._on_contacts_raw, _qos(), raw=True)
-        n.create_subscription(JointState, "joint_states", self._on_joints_raw, _qos(), raw=True)
+        # best-effort readers take the hardware's best-effort sensor streams (and a reliable writer's)
+        sensor = _qos() if self.p["sensor_qos_reliable"] else ros_runtime.sensor_qos()
+        n.create_subscription(Imu, "imu", self._on_imu_raw, sensor, raw=True)
+        n.create_subscription(FootContacts, "foot_contacts", self._on_contacts_raw, sensor, raw=True)
+        n.create_subscription(JointState, "joint_states", self._on_joints_raw, sensor, raw=True)
         self._types = {"imu": Imu, "contacts": FootContacts, "joints": JointState}
         self._Time = Time
         self._js_reader = cdr.NamedArrays(3, with_u8=False)
@@ -140,6 +143,7 @@ class EstimatorNode:
         self._joints(msg.header.stamp, msg.name, msg.position, msg.velocity, time.perf_counter())
 
     def _joints(self, stamp, names, position, velocity, t0: float) -> None:
+        self.joint_gaps.tick()
         if self.p["sync_inputs_by_stamp"]:
             k = _ns(stamp.sec, stamp.nanosec)
             if self.imu_ns < k or self.contacts_ns < k:
@@ -230,7 +234,8 @@ class EstimatorNode:
         d.values = [KeyValue(key=k, value=v) for k, v in {
             "estimates": str(self.count), "rejected_samples": str(self.core.rejected_samples),
             "update_us_p50": f"{np.percentile(ticks, 50):.1f}", "update_us_p99": f"{np.percentile(ticks, 99):.1f}",
-            "left_contact": str(st.contact["l"]), "right_contact": str(st.contact["r"])}.items()]
+            "left_contact": str(st.contact["l"]), "right_contact": str(st.contact["r"]),
+            "joint_state_gap_ms_max": f"{1e3 * self.joint_gaps.take():.1f}"}.items()]  # received, since the last report
         arr = self.DiagnosticArray(status=[d])
         arr.header.stamp = ros_runtime.wall_stamp()
         self.pub_diag.publish(arr)

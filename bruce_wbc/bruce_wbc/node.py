@@ -18,7 +18,7 @@ import numpy as np
 from bruce_description import model as desc
 from bruce_description import ros_runtime
 from bruce_description.params import declare_and_load
-from bruce_description.state import RobotStateData, stamp_seconds, state_from_msg
+from bruce_description.state import GapMeter, RobotStateData, stamp_seconds, state_from_msg
 
 from . import modes
 from .config import NODE_NAME, WBC_PARAMS
@@ -66,6 +66,7 @@ class WbcNode:
         self.last_state_time: float | None = None  # stamp of the last RobotState [s]
         self.last_stamp = None
         self.tick_us: deque = deque(maxlen=TICKS_KEPT)  # the controller tick
+        self.state_gaps = GapMeter()  # the longest wall-clock time between two robot_state messages
         self.cpu_us: deque = deque(maxlen=TICKS_KEPT)
         self.callback_us: deque = deque(maxlen=TICKS_KEPT)  # message in -> command out, conversions included
         self.deadline_us = 1e6 / self.p["control_rate_hz"]
@@ -87,6 +88,7 @@ class WbcNode:
     def on_state_data(self, s, stamp, t0: float | None = None) -> None:
         """One control tick on a state estimate (bruce_description.state.RobotStateData), stamped ``stamp``."""
         t0 = time.perf_counter() if t0 is None else t0
+        self.state_gaps.tick()
         self.last_state_time = s.time
         self.last_stamp = stamp
         self.last_state = s
@@ -159,7 +161,8 @@ class WbcNode:
                    else DiagnosticStatus.ERROR)
         d.message = f"{modes.NAMES[c.mode]}: {c.reason}"
         vals = {"mode": modes.NAMES[c.mode], "commands": str(self.commands), "qp_failures": str(c.qp_failures),
-                "deadline_misses": str(self.deadline_misses), "deadline_us": f"{self.deadline_us:.0f}"}
+                "deadline_misses": str(self.deadline_misses), "deadline_us": f"{self.deadline_us:.0f}",
+                "state_gap_ms_max": f"{1e3 * self.state_gaps.take():.1f}"}  # robot_state received, since the last one
         for key, dq in (("tick_us", self.tick_us), ("cpu_us", self.cpu_us), ("callback_us", self.callback_us)):
             if dq:
                 a = np.fromiter(dq, dtype=float)
