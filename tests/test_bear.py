@@ -641,6 +641,41 @@ def test_bus_loop_publishes_the_newest_reading_at_its_rate():
     assert loop.published == 50
 
 
+def test_bus_loop_reports_its_longest_publish_gap_and_where_it_went():
+    """/diagnostics' stall counters: a publish that blocks 30 ms once (a reliable writer waiting for acks, DDS
+    discovery) shows as publish_ms_max 30 and a publish gap of 30 ms plus the period, then a new window starts."""
+    chain, _bus, drv, clock = make()
+    drv.startup()
+    calls = {"n": 0}
+
+    def publish(_reading):
+        calls["n"] += 1
+        if calls["n"] == 20:
+            clock.sleep(0.030)
+
+    loop = BusLoop(drv, threading.Lock(), 1000.0, 1000.0, publish=publish, clock=clock,
+                   sleep=lambda dt: (chain.advance(dt), clock.sleep(dt)))
+    loop.run(max_cycles=50)
+    stalls = loop.take_stalls()
+    assert stalls["publish_ms_max"] == pytest.approx(30.0, abs=1e-6)
+    assert stalls["lock_wait_ms_max"] < 1e-6 and stalls["sleep_overshoot_ms_max"] < 1e-6
+    gap = loop.publish_gaps.take()
+    assert 0.030 < gap < 0.030 + 2 * 1e-3 + 1e-9  # the blocked publish, and the next cycle's period at most
+    assert loop.take_stalls()["publish_ms_max"] == 0.0 and loop.publish_gaps.take() == 0.0  # a new window
+
+
+def test_gap_meter_gives_the_longest_gap_of_its_window():
+    from bruce_description.state import GapMeter
+
+    t = iter([0.0, 1.0, 3.5, 4.0, 4.2])
+    g = GapMeter(clock=lambda: next(t))
+    for _ in range(4):
+        g.tick()
+    assert g.take() == pytest.approx(2.5) and g.take() == 0.0
+    g.tick()
+    assert g.take() == pytest.approx(0.2)  # across the window's edge: from the last tick of the previous one
+
+
 class FailingReadTransport(LoggingTransport):
     """read() raises once (a USB dongle unplugged for a moment), then works again."""
 
