@@ -13,6 +13,8 @@
   <exec_depend>bruce_estimator</exec_depend>
   <exec_depend>bruce_planner</exec_depend>
   <exec_depend>bruce_wbc</exec_depend>
+  <exec_depend>bruce_bear_driver</exec_depend>
+  <exec_depend>bruce_sysid</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

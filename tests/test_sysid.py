@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from bruce_bringup import sysid_demo
 from bruce_description import model as desc
-from bruce_sysid import core, floating, pipeline
+from bruce_sysid import core, floating
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def test_fourier_excitation_derivatives_and_start(robot):
 @pytest.fixture(scope="module")
 def pipeline_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sysid")
-    return out, pipeline.run(out, duration=15.0, period=4.0, iters=8, seed=0, quiet=True, floating_duration=20.0)
+    return out, sysid_demo.run(out, duration=15.0, period=4.0, iters=8, seed=0, quiet=True, floating_duration=20.0)
 
 
 def test_optimised_excitation_is_much_better_conditioned(pipeline_run):
@@ -109,7 +110,7 @@ def test_nominal_model_explains_noise_free_walking_without_contact_forces():
     """The nominal robot walking in MuJoCo: the projected equations P (Y psi0 + A a - S^T tau) hold to a
     few per cent of the signal (the residual is filtering and the contact spheres' rolling), which a
     20 % torso error exceeds several times (see the pipeline's held-out figures)."""
-    rec = floating.simulate_walking(str(desc.MJCF_PATH), duration=6.0, noise=False)
+    rec = sysid_demo.simulate_walking(str(desc.MJCF_PATH), duration=6.0, noise=False)
     fr = floating.FloatingRobot()
     data = floating.prepare(rec, decimate=2)
     y_mat, y, _d = fr.projected(*data)
@@ -145,5 +146,5 @@ def test_identified_model_holds_the_true_robot_better_than_the_nominal(pipeline_
     assert abs(ident) < 0.25 * abs(nominal), st
     assert abs(ident - true) < 1.0, st
     assert not any(v["fell"] for v in st.values()), st
-    walk = pipeline.compare_walking(r["true_model_file"], r["model_file"], include_true=False)
+    walk = sysid_demo.compare_walking(r["true_model_file"], r["model_file"], include_true=False)
     assert not walk["identified_model"]["fell"] and not walk["nominal_model"]["fell"], walk

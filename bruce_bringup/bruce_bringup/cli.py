@@ -57,21 +57,12 @@ def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
 # The main job's scripted tour (t_from, v_x, v_y, w_z): the paper's push experiment (0.3 m/s,
 # 12 N x 0.1 s to the left, right, forward and backward at 2, 4, 6, 8 s), then sideways and turning.
 DEMO_TOUR = [(0.0, 0.3, 0.0, 0.0), (9.0, 0.0, 0.1, 0.0), (11.0, 0.0, 0.0, 0.5), (13.0, 0.0, 0.0, 0.0)]
-DEMO_PUSHES_SPEC = [(0.0, 12.0, 2.0, 0.1), (0.0, -12.0, 4.0, 0.1), (12.0, 0.0, 6.0, 0.1), (-12.0, 0.0, 8.0, 0.1)]
-
-
-def _demo_pushes():
-    from .scenario import Push
-
-    return [Push(*p) for p in DEMO_PUSHES_SPEC]
-
-
 def cmd_tour(args) -> int:
     """The main job: the scripted tour with the paper's pushes on the full graph, recorded."""
     from . import scenario as scn
 
     out = Path(args.out)
-    sc = scn.Scenario(duration=15.0, commands=DEMO_TOUR, pushes=_demo_pushes(), walk_at=1.0, stand_at=13.5)
+    sc = scn.Scenario(duration=15.0, commands=DEMO_TOUR, pushes=scn.demo_pushes(), walk_at=1.0, stand_at=13.5)
     bag = out / "bag"
     if bag.exists():
         import shutil
@@ -319,8 +310,10 @@ def _forward(target: str):
 def cmd_sysid(args) -> int:
     from bruce_sysid import pipeline
 
+    from . import sysid_demo
+
     if args.action == "run":
-        r = pipeline.run(args.out, duration=args.duration, period=args.period, iters=args.iters, seed=args.seed,
+        r = sysid_demo.run(args.out, duration=args.duration, period=args.period, iters=args.iters, seed=args.seed,
                          lam=args.lam, noise=not args.no_noise, walk=args.walk,
                          floating_duration=0.0 if args.hung_only else args.floating_duration,
                          torso_scale=args.torso_scale)

@@ -36,6 +36,15 @@ class Push:
     duration: float
 
 
+# the paper's four pushes while walking 0.3 m/s (fx, fy [N], at t [s], for duration [s]): the main job's and
+# the sysid walking comparison's
+DEMO_PUSHES_SPEC = ((0.0, 12.0, 2.0, 0.1), (0.0, -12.0, 4.0, 0.1), (12.0, 0.0, 6.0, 0.1), (-12.0, 0.0, 8.0, 0.1))
+
+
+def demo_pushes() -> list:
+    return [Push(*p) for p in DEMO_PUSHES_SPEC]
+
+
 @dataclass
 class Scenario:
     duration: float = 10.0  # simulated seconds after t = 0

@@ -90,61 +90,6 @@ class FloatingRecording:
     meta: dict = field(default_factory=dict)
 
 
-DEFAULT_TOUR = ((0.0, 0.0, 0.0, 0.0), (1.0, 0.25, 0.0, 0.0), (6.0, -0.15, 0.0, 0.0), (10.0, 0.0, 0.15, 0.0),
-                (14.0, 0.0, -0.15, 0.0), (18.0, 0.1, 0.0, 0.8), (22.0, 0.2, 0.1, -0.6), (26.0, 0.0, 0.0, 0.0))
-
-
-RECORD_RATE_HZ = 1000.0  # the floating-base recording's control and sample rate [Hz]
-
-def simulate_walking(true_model_file: str, duration: float = 30.0, tour=DEFAULT_TOUR, noise: bool = True,
-                     seed: int = 0, progress=None, rate_hz: float = RECORD_RATE_HZ) -> FloatingRecording:
-    """The true robot (``true_model_file``) standing, then walking ``tour`` ((t, vx, vy, wz)...) under
-    the controllers on the nominal model, in-process; recorded at ``rate_hz``, the control rate of this
-    recording (the finite-difference accelerations need a short period: 1 kHz, whatever the graph runs)."""
-    from bruce_bringup.inproc import InprocRunner
-
-    rate = {"control_rate_hz": rate_hz}
-    runner = InprocRunner(None, sim_overrides={"model_file": true_model_file, "sensor_noise": noise, "seed": seed,
-                                               **rate}, wbc_overrides=rate)
-    sim = runner.sim
-    d = sim.data
-    nj = desc.N_JOINTS
-    T, Q, V, TAU, C, ACC = [], [], [], [], [], []
-    walking = False
-    next_report = 5.0
-    while sim.time < duration and not runner.log.fell:
-        t = sim.time
-        cmd = [c for c in tour if c[0] <= t + 1e-9][-1]
-        if not walking and (cmd[1] or cmd[2] or cmd[3]):
-            runner.start_walking()
-            walking = True
-        runner.set_command(*cmd[1:])
-        qpos, qvel = d.qpos[:7 + nj].copy(), d.qvel[:6 + nj].copy()
-        contacts = sim.sensors().contacts.copy()
-        runner.tick()  # one control period; sim.tau is the torque held over it
-        ACC.append(sim.sensors().accel)  # the specific force of that period's last physics step
-        T.append(t)
-        Q.append(desc.mj_to_pin_q(qpos))
-        V.append(desc.mj_to_pin_v(qpos, qvel))
-        TAU.append(sim.tau.copy())
-        C.append(contacts)
-        if progress and sim.time >= next_report:
-            next_report += 5.0
-            progress(sim.time)
-    if runner.log.fell:
-        raise RuntimeError(f"the true robot fell at t = {sim.time:.2f} s during the floating-base recording")
-    Q, V, TAU = np.asarray(Q), np.asarray(V), np.asarray(TAU)
-    if noise:
-        rng = np.random.default_rng(seed + 100)
-        res = 0.000383  # 14-bit encoder
-        Q[:, 7:] = np.round((Q[:, 7:] + rng.normal(0, 0.0002, Q[:, 7:].shape)) / res) * res
-        V[:, 0:3] += rng.normal(0, 0.01, V[:, 0:3].shape)  # the estimator's velocity
-        V[:, 3:6] += rng.normal(0, 0.005, V[:, 3:6].shape)  # the gyro
-        TAU += rng.normal(0, 0.03, TAU.shape)
-    meta = {"true_model_file": true_model_file, "tour": [list(c) for c in tour]}
-    return FloatingRecording(np.asarray(T), Q, V, TAU, np.asarray(C), np.asarray(ACC), meta)
-
-
 def _rot_t_gravity(q: np.ndarray) -> np.ndarray:
     """R^T g for the Pinocchio base quaternion (x, y, z, w)."""
     x, y, z, w = q[3:7]

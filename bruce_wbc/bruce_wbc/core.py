@@ -219,9 +219,7 @@ class WholeBodyController:
         self.reg_qdd = float(params["w_qdd"])
         self.H[self.nv:, self.nv:] = np.diag(np.full(self.nf, 2.0 * params["w_force"]))  # constant
         # task gains and weights as arrays once (not converted from the parameter lists every tick)
-        self.g3 = {k: _diag3(params[k]) for k in ("lin_kp", "lin_kd", "lin_w", "ang_kd", "ang_w", "torso_kp",
-                                                   "torso_kd", "torso_w", "contact_w", "swing_kp", "swing_kd",
-                                                   "swing_w", "swing_ori_kp", "swing_ori_kd", "swing_ori_w")}
+        self.g3 = {k: _diag3(params[k]) for cls in TASKS for k in cls.gains}  # the gain names come from the tasks
         # the task registry: one block of rows each, stacked
         self.tasks_list = [cls(self) for cls in TASKS]
         self.task_rows = {}
@@ -386,7 +384,7 @@ class WholeBodyController:
         x = res.x
         ok = res.status == SOLVED and x is not None and math.isfinite(float(x.dot(x)))
         if not ok:
-            return WbcOutput(np.zeros(desc.N_JOINTS), np.zeros(nv), np.zeros((4, 3)), res.status if res.status != 1
+            return WbcOutput(np.zeros(desc.N_JOINTS), np.zeros(nv), np.zeros((4, 3)), res.status if res.status != SOLVED
                              else -10, res.solve_time_us, math.inf)
         tau = np.empty(desc.N_JOINTS)
         residual = K.joint_torques(tau, self.M, self.nle, self.Jc, x, desc.TORQUE_LIMIT)  # (10)
