@@ -116,7 +116,7 @@ def test_colcon_build_produces_what_ros2_run_uses(tmp_path):
     """colcon build into a temporary install space: the ament index entry and lib/<pkg>/<exe>
     exist, and an executable runs from there (bruce_msgs comes from the environment)."""
     cmd = ["colcon", "build", "--base-paths", str(ROOT), "--packages-ignore", "bruce_msgs",
-           "--packages-select", "bruce_description", "bruce_bear_driver",
+           "--packages-select", "bruce_description", "bruce_sim", "bruce_bear_driver",  # and what the driver needs
            "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install")]
     out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]

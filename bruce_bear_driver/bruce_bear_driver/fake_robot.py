@@ -153,6 +153,13 @@ def main(argv=None) -> int:
         link.symlink_to(port)
     print(f"bruce-fake-robot: BEAR bus {args.link_dir / 'bear'} -> {robot.bus.port}, sensing board "
           f"{args.link_dir / 'sensors'} -> {robot.sensor_port}", flush=True)
+    # the fake robot is the hardware path's sim: it takes the sim's real-time settings (params/sim.yaml's
+    # cpu_affinity, sched_fifo_priority), before its bus thread starts (threads inherit them)
+    from bruce_description.ros_runtime import apply_realtime
+
+    done = apply_realtime(robot.sim.params)
+    if done:
+        print(f"bruce-fake-robot: real-time settings: {done}", flush=True)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
