@@ -165,3 +165,18 @@ def test_lockstep_runs_unpinned_and_real_time_keeps_the_pinning_of_params():
     spec = {s.name: s for s in graph_specs(GraphOptions(lockstep=True, sim_params={"cpu_affinity": "[1]"}))}
     args = spec["sim"].ros_args
     assert args.index("cpu_affinity:=[1]") > args.index(every)
+
+
+def test_the_hardware_profiles_run_dds_over_udp_only_unless_the_user_chose(monkeypatch):
+    """Fast DDS's shared-memory transport blocked the first writes to a newly matched reader for ~336 ms on the
+    fake-hw graph (the controller then faults): the hw profiles' processes get UDP only, the sim keeps the
+    default, and a FASTDDS_BUILTIN_TRANSPORTS the user set is left alone."""
+    from bruce_bringup.graph import HW_DDS_ENV, GraphOptions, graph_specs
+
+    monkeypatch.delenv("FASTDDS_BUILTIN_TRANSPORTS", raising=False)
+    for profile in ("hw", "fake-hw"):
+        specs = graph_specs(GraphOptions(profile=profile))
+        assert specs and all(s.env == HW_DDS_ENV for s in specs), [(s.name, s.env) for s in specs]
+    assert all(not s.env for s in graph_specs(GraphOptions(profile="sim")))
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "SHM")
+    assert all(not s.env for s in graph_specs(GraphOptions(profile="fake-hw")))

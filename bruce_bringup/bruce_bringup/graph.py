@@ -48,6 +48,17 @@ class GraphOptions:
     foxglove_port: int = 8765
 
 
+# The hardware profiles' DDS transport: UDP on loopback only, without Fast DDS's shared-memory transport. Measured
+# on the fake-hw graph (real time, stand 30 s, walk 0.2 m/s 20 s): with shared memory the first writes to a newly
+# matched reader (a service reply, the estimator's first joint states) blocked the writer for ~336 ms, and the
+# controller faulted on a stale state. Walked the 20 s: 5 of 5 runs with UDP only in every process (the observer
+# too: FASTDDS_BUILTIN_TRANSPORTS=UDPv4 in the shell), 1 of 3 with UDP for the graph's processes only (3 of 3
+# stood; the other two walked 19.3 and 17.9 s, then a 51-98 ms CPU stall), 0 to 2 of 3 with shared memory.
+# An explicit FASTDDS_BUILTIN_TRANSPORTS in the environment is kept. The sim profile keeps the default (that is
+# what its real-time figures were measured with).
+HW_DDS_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+
+
 def _p(key: str, value) -> list:
     return ["-p", f"{key}:={str(value).lower() if isinstance(value, bool) else value}"]
 
@@ -116,7 +127,11 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
     if o.profile == "fake-hw":
         specs.append(NodeSpec("fake_robot", "bruce_bear_driver.fake_robot",
                               argv=["--link-dir", str(link), "--params", str(params_dir)]))
-    return _with_recorder(specs, o, sim_time)
+    specs = _with_recorder(specs, o, sim_time)
+    if "FASTDDS_BUILTIN_TRANSPORTS" not in os.environ:
+        for sp in specs:
+            sp.env = {**HW_DDS_ENV, **sp.env}
+    return specs
 
 
 def _viz_specs(o: GraphOptions, params_dir: Path, sim_time: bool) -> list[NodeSpec]:

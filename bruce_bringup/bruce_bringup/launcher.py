@@ -80,6 +80,7 @@ class NodeSpec:
     use_sim_time: bool = False
     argv: list[str] | None = None  # a plain (non-ROS) process: python -u -m module *argv
     more_params_files: list[Path] = field(default_factory=list)  # a container's other nodes' files
+    env: dict = field(default_factory=dict)  # this process's environment on top of the launcher's
 
     def command(self) -> list[str]:
         if self.argv is not None:
@@ -125,7 +126,7 @@ class Launcher:
         try:
             # robot side first (the end of the list), controllers last; stopped in the reverse order
             for i, spec in reversed(list(enumerate(self.specs))):
-                proc = subprocess.Popen(spec.command(), env=self.env, stdout=subprocess.PIPE,
+                proc = subprocess.Popen(spec.command(), env={**self.env, **spec.env}, stdout=subprocess.PIPE,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
                                         bufsize=1, start_new_session=True, preexec_fn=_die_with_parent(os.getpid()))
                 self.procs[spec.name] = proc
