@@ -9,26 +9,36 @@ import pytest
 from bruce_bringup.scenario import Push, Scenario, metrics, plot_fig4, run_graph, run_inproc
 
 VEL_TOL = 0.05  # [m/s] after calibration (issue 7)
-YAW_TOL = 0.1  # [rad/s]
+YAW_TOL = 0.05  # [rad/s] (measured mean over the seeds <= 0.018, one run <= 0.04)
+SEEDS = (0, 1, 2)  # sensor-noise seeds a chaotic closed-loop run is decided over
 
 
 @pytest.mark.parametrize("cmd", [(0.3, 0.0, 0.0), (-0.2, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, -0.1, 0.0),
                                  (0.0, 0.0, 0.5), (0.2, 0.05, 0.3)],
                          ids=["forward", "backward", "left", "right", "turn", "combined"])
 def test_omnidirectional_walking_tracks_the_command(cmd):
-    sc = Scenario(duration=5.0, commands=[(0.0, *cmd)])
-    m = metrics(sc, run_inproc(sc))
-    assert not m["fell"]
-    v = m["mean_velocity"]
-    assert math.hypot(v[0] - cmd[0], v[1] - cmd[1]) < VEL_TOL, v
-    assert abs(v[2] - cmd[2]) < YAW_TOL, v
+    """Decided over three seeds with sensor noise on (one run's velocity error is chaotic: it moves with the seed
+    and the BLAS kernel's rounding): none falls, and the mean tracking error over the seeds is within VEL_TOL /
+    YAW_TOL. Measured over seeds 0-4 (in-process, 500 Hz): no fall in 30 runs; per-run velocity error 0.003-0.047
+    m/s (the largest backward), yaw-rate error <= 0.04 rad/s; mean over seeds 0-2 at most 0.039 m/s (backward)."""
+    errs = []
+    for seed in SEEDS:
+        sc = Scenario(duration=5.0, commands=[(0.0, *cmd)], sensor_noise=True, seed=seed)
+        m = metrics(sc, run_inproc(sc))
+        assert not m["fell"], seed
+        v = m["mean_velocity"]
+        errs.append((math.hypot(v[0] - cmd[0], v[1] - cmd[1]), abs(v[2] - cmd[2])))
+    vel, yaw = (sum(e[k] for e in errs) / len(errs) for k in (0, 1))
+    assert vel < VEL_TOL and yaw < YAW_TOL, errs
 
 
-@pytest.fixture(scope="module")
-def push_run():
+@pytest.fixture(scope="module", params=SEEDS)
+def push_run(request):
+    """The paper's four pushes while walking, sensor noise on, once per seed: each test below holds for every
+    seed (a push run is chaotic; one seed would decide on one trajectory)."""
     pushes = [Push(0.0, 12.0, 2.0, 0.1), Push(0.0, -12.0, 4.0, 0.1), Push(12.0, 0.0, 6.0, 0.1),
               Push(-12.0, 0.0, 8.0, 0.1)]
-    sc = Scenario(duration=10.0, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=pushes, sensor_noise=True)
+    sc = Scenario(duration=10.0, commands=[(0.0, 0.3, 0.0, 0.0)], pushes=pushes, sensor_noise=True, seed=request.param)
     s = run_inproc(sc)
     return sc, s, metrics(sc, s)
 
