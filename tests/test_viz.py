@@ -22,6 +22,7 @@ from . import conftest
 
 LEAF_FRAMES = [f"{tag}_{s}" for s in desc.SIDES for tag in ("toe", "heel", "sole", "ankle")] + ["imu"]
 GRAPH_DEADLINE_S = 40.0  # from the launch to the condition (five processes start on two cores)
+VIEWER_STARTUP_S = 10.0  # a viewer process up and advertising after the launch (Python start-up on two loaded cores)
 
 
 # --- without ROS --------------------------------------------------------------------------------------
@@ -237,6 +238,7 @@ def graph(tmp_path_factory):
         specs = graph_specs(GraphOptions(profile="sim", lockstep=True, hold=True, foxglove=True, foxglove_port=port,
                                          record=bag))
         launcher = Launcher(specs, log_dir=tmp / "logs", quiet=True)
+        t_start = time.monotonic()
         launcher.start()
         # a second state publisher on /joint_states + /odom (source:=joint_states; the graph's default is
         # /robot_state), its outputs under *_rs
@@ -251,6 +253,12 @@ def graph(tmp_path_factory):
         try:
             yield {"port": port, "launcher": launcher}
         finally:
+            # The recorder (started first) finds new topics every DISCOVER_PERIOD_S; the viewers stop first. If the
+            # tests were quicker than the viewers' start-up plus a discovery period, the latched topics would miss
+            # the bag (seen once in CI): give the graph that long before stopping it.
+            from bruce_bringup.recorder import DISCOVER_PERIOD_S
+
+            time.sleep(max(0.0, t_start + VIEWER_STARTUP_S + 2 * DISCOVER_PERIOD_S - time.monotonic()))
             rs_code, rs_out = rs.stop()
             codes = launcher.shutdown()
     assert rs_code == 0, rs_out
