@@ -168,9 +168,9 @@ def test_lockstep_runs_unpinned_and_real_time_keeps_the_pinning_of_params():
 
 
 def test_the_hardware_profiles_run_dds_over_udp_only_unless_the_user_chose(monkeypatch):
-    """Fast DDS's shared-memory transport blocked the first writes to a newly matched reader for ~336 ms on the
-    fake-hw graph (the controller then faults): the hw profiles' processes get UDP only, the sim keeps the
-    default, and a FASTDDS_BUILTIN_TRANSPORTS the user set is left alone."""
+    """With Fast DDS's default transports the fake-hw graph stalled ~336 ms around start-up (the controller then
+    faults); over UDP only it did not: the hw profiles' processes get UDP only, the sim keeps the default, and a
+    FASTDDS_BUILTIN_TRANSPORTS the user set is left alone."""
     from bruce_bringup.graph import HW_DDS_ENV, GraphOptions, graph_specs
 
     monkeypatch.delenv("FASTDDS_BUILTIN_TRANSPORTS", raising=False)

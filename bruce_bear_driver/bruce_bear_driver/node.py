@@ -80,7 +80,7 @@ class BearDriverNode:
         versions = sorted({f"{i.get('version', 0):#010x}" for i in self.driver.motor_info.values()})
         self.log.info(f"BEAR bus on {p['port']} at {p['baud']} baud: {len(self.driver.ids)} motors answer "
                       f"(firmware {', '.join(versions)}), {self.driver.state}")
-        # best effort: a reliable writer's publish blocked this bus thread for 74-336 ms waiting for acknowledgements
+        # best effort: a reliable writer's publish blocked this bus thread for 74 ms once mid-run (fake-hw)
         self.pub_js = n.create_publisher(JointState, "joint_states", ros_runtime.sensor_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
         n.create_subscription(JointCommand, "joint_commands", self._on_command, reliable_qos())

@@ -312,7 +312,7 @@ def planner_dies(log_dir=None) -> Outcome:
         t_kill = g.sim_time()
         g.kill("planner")
         g.spin(60.0, lambda: g.mode() not in (modes.WALKING, None))
-        t_safe = next((t for t, m, _r in g.modes if t >= t_kill and m != 2), None)
+        t_safe = next((t for t, m, _r in g.modes if t >= t_kill and m != modes.WALKING), None)
         g.spin_sim(1.5)
         out.details = {"modes_after": [(round(t, 3), m, r) for t, m, r in g.modes if t >= t_kill],
                        "modes_before": [(round(t, 3), m, r) for t, m, r in g.modes if t < t_kill][-3:],

@@ -57,6 +57,8 @@ def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
 # The main job's scripted tour (t_from, v_x, v_y, w_z): the paper's push experiment (0.3 m/s,
 # 12 N x 0.1 s to the left, right, forward and backward at 2, 4, 6, 8 s), then sideways and turning.
 DEMO_TOUR = [(0.0, 0.3, 0.0, 0.0), (9.0, 0.0, 0.1, 0.0), (11.0, 0.0, 0.0, 0.5), (13.0, 0.0, 0.0, 0.0)]
+
+
 def cmd_tour(args) -> int:
     """The main job: the scripted tour with the paper's pushes on the full graph, recorded."""
     from . import scenario as scn

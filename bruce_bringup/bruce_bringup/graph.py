@@ -49,13 +49,13 @@ class GraphOptions:
 
 
 # The hardware profiles' DDS transport: UDP on loopback only, without Fast DDS's shared-memory transport. Measured
-# on the fake-hw graph (real time, stand 30 s, walk 0.2 m/s 20 s): with shared memory the first writes to a newly
-# matched reader (a service reply, the estimator's first joint states) blocked the writer for ~336 ms, and the
-# controller faulted on a stale state. Walked the 20 s: 5 of 5 runs with UDP only in every process (the observer
-# too: FASTDDS_BUILTIN_TRANSPORTS=UDPv4 in the shell), 1 of 3 with UDP for the graph's processes only (3 of 3
-# stood; the other two walked 19.3 and 17.9 s, then a 51-98 ms CPU stall), 0 to 2 of 3 with shared memory.
-# An explicit FASTDDS_BUILTIN_TRANSPORTS in the environment is kept. The sim profile keeps the default (that is
-# what its real-time figures were measured with).
+# on the fake-hw graph (real time, stand 30 s, walk 0.2 m/s 20 s): with the default transports a ~336 ms stall
+# came around start-up, often right at STANDING (the controller then faults on a stale state); over UDP only it
+# was not seen (why shared memory does this was not found). Walked the 20 s: 5 of 5 runs with UDP only in every
+# process (the observer too: FASTDDS_BUILTIN_TRANSPORTS=UDPv4 in the shell), 1 of 3 with UDP for the graph's
+# processes only (3 of 3 stood; the other two walked 19.3 and 17.9 s, then a 51-98 ms CPU stall), 0 to 2 of 3
+# with the default transports. An explicit FASTDDS_BUILTIN_TRANSPORTS in the environment is kept. The sim profile
+# keeps the default (that is what its real-time figures were measured with).
 HW_DDS_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 
 

@@ -22,7 +22,7 @@ HOLD_PARAMS = (
     Param("sensor_qos_reliable", "bool", False,
           "read /joint_states reliably: the sim's lockstep, where every sample counts "
           "(the launcher sets it for the sim). False: best effort, which takes the hardware's best-effort sensor "
-          "streams (a reliable writer blocked the BEAR bus thread for up to 336 ms) and a reliable writer too"),
+          "streams (a reliable one blocked the BEAR bus thread 74 ms once, mid-run) and a reliable writer too"),
 )
 
 

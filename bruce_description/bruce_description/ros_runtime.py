@@ -180,8 +180,8 @@ def reliable_qos(depth: int = 100):
 
 def sensor_qos(depth: int = 10):
     """Best-effort, keep-last QoS: a sensor stream published from a hardware loop. Its writer never waits for a
-    reader's acknowledgement (a reliable one blocked the BEAR bus thread's publish for up to 336 ms here); a
-    best-effort reader takes it, and a reliable writer (the sim's) too."""
+    reader (a reliable one blocked the BEAR bus thread's publish for 74 ms once mid-run on the fake-hw graph; best
+    effort stayed <= 6 ms); a best-effort reader takes it, and a reliable writer (the sim's) too."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)

@@ -8,6 +8,7 @@ one, whether it comes from the estimator core in the same process (the in-proces
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -136,8 +137,6 @@ class GapMeter:
     detector for /diagnostics (a stream's rate hides a 60 ms hole; its longest gap does not)."""
 
     def __init__(self, clock=None):
-        import time
-
         self.clock = clock or time.monotonic
         self.last: float | None = None
         self.max = 0.0

@@ -48,7 +48,7 @@ ESTIMATOR_PARAMS = (
     Param("sensor_qos_reliable", "bool", False,
           "read /joint_states, /imu and /foot_contacts reliably: the sim's lockstep, where every sample counts "
           "(the launcher sets it for the sim). False: best effort, which takes the hardware's best-effort sensor "
-          "streams (a reliable writer blocked the BEAR bus thread for up to 336 ms) and a reliable writer too"),
+          "streams (a reliable one blocked the BEAR bus thread 74 ms once, mid-run) and a reliable writer too"),
     Param("sync_inputs_by_stamp", "bool", False, "pair a joint state with the IMU and foot-switch samples of the "
           "same stamp (held until they arrive, or until the next joint state): the sim stamps the three with its "
           "tick, so its estimates do not depend on the order DDS delivers them in (lockstep is repeatable to the "

@@ -216,8 +216,7 @@ class Controller:
         """Both feet; the CoM above the middle of the contact points or, after a walk (``dcm`` given), above the
         DCM brought ``stand_dcm_margin`` inside the support polygon: where the CoM comes to rest with the CoP at the
         DCM, so that stopping takes no CoP excursion (an off-centre DCM near the polygon's edge has none left)."""
-        core = self.core
-        pts = np.array([core.data.oMf[f].translation for f in core.contact_ids])
+        pts = self._contact_points()
         feet = pts.mean(axis=0)
         if dcm is not None:
             feet[0:2] = support.inset_point(dcm, support.convex_hull(pts), self.p["stand_dcm_margin"])
@@ -268,8 +267,12 @@ class Controller:
     def _captured(self, s) -> bool:
         """The DCM lies stop_capture_margin inside the support polygon of both feet (the contact points of the
         model updated this tick): the CoP has room to stop the CoM, and the robot can stand."""
-        pts = np.array([self.core.data.oMf[f].translation for f in self.core.contact_ids])
-        return support.signed_distance(s.dcm, support.convex_hull(pts)) >= self.p["stop_capture_margin"]
+        hull = support.convex_hull(self._contact_points())
+        return support.signed_distance(s.dcm, hull) >= self.p["stop_capture_margin"]
+
+    def _contact_points(self) -> np.ndarray:
+        """(4, 3) toe and heel points of both feet, world frame, from the model as set this tick."""
+        return np.array([self.core.data.oMf[f].translation for f in self.core.contact_ids])
 
     def _start_capture_step(self, s, t: float) -> None:
         """One more step of the stopping fallback, on the controller's own plan: the foot that just landed is the
