@@ -44,6 +44,11 @@ def render() -> str:
             elif p.min is not None or p.max is not None:
                 rng = f"[{p.min}, {p.max}]"
             lines.append(f"| `{p.name}` | {p.kind} | `{p.default}` | {rng} | {p.description} |")
+        for rel in getattr(schema, "relations", ()):
+            op = " < " if rel.strict else " <= "
+            lines += ["", "Checked together: " + op.join(f"`{k}`" for k in rel.keys)
+                      + (" (element by element)" if isinstance(next(q for q in schema if q.name == rel.keys[0]).default,
+                                                               list) else "")]
         lines.append("")
     return "\n".join(lines)
 

@@ -133,6 +133,23 @@ def test_bad_values_are_rejected_with_the_key(key, value, match):
         resolve(SIM_NODE, SIM_PARAMS, values)
 
 
+@pytest.mark.parametrize("node,schema,values,match", [
+    (PLANNER_NODE, PLANNER_PARAMS, {"t_min": 0.25}, r"bruce_planner\.t_min: 0\.25 must be <= bruce_planner\.t_nom"),
+    (PLANNER_NODE, PLANNER_PARAMS, {"t_max": 0.2}, r"bruce_planner\.t_nom: 0\.22 must be <= bruce_planner\.t_max"),
+    (PLANNER_NODE, PLANNER_PARAMS, {"step_width_min": 0.3}, r"step_width_min: 0\.3 must be <= .*step_width_max"),
+    (WBC_NODE, WBC_PARAMS, {"f_min": 50.0, "f_max": 40.0}, r"bruce_wbc\.f_min: 50\.0 must be <= bruce_wbc\.f_max"),
+    (WBC_NODE, WBC_PARAMS, {"rearm_tilt": 0.7854}, r"bruce_wbc\.rearm_tilt: .* must be < bruce_wbc\.fall_tilt"),
+    (DRIVER_NODE, DRIVER_PARAMS, {"position_max": [0.0] * 3 + [-3.0] + [0.0] * 6},
+     r"bruce_bear_driver\.position_min\[3\]: -2\.5 must be < bruce_bear_driver\.position_max\[3\] \(-3\.0\)"),
+])
+def test_cross_field_relations_are_checked_naming_both_keys(node, schema, values, match):
+    """Each value can be in its own range and the set still wrong: t_min <= t_nom <= t_max, f_min <= f_max,
+    rearm_tilt < fall_tilt, the step width bounds, the joint limits. The defaults satisfy them all."""
+    resolve(node, schema, {})
+    with pytest.raises(ParameterError, match=match):
+        resolve(node, schema, values)
+
+
 def test_unknown_key_is_an_error():
     values = load_params_file(PARAMS / "sim.yaml", SIM_NODE)
     values["physcis_dt"] = 0.001

@@ -2,7 +2,7 @@
 
 import math
 
-from bruce_description.params import Param, realtime_params
+from bruce_description.params import Ordered, Param, Schema, realtime_params
 
 NODE_NAME = "bruce_bear_driver"
 SENSOR_NODE_NAME = "bruce_sensor_board"
@@ -13,7 +13,7 @@ _LIMITS_MAX = [math.pi / 2, 2.50, math.pi / 4, 0.0, 1.50] * 2
 _MOTOR_LIMITS_MIN = [-math.pi / 2, -3.0, -3.0, -3.0, -3.0] * 2
 _MOTOR_LIMITS_MAX = [math.pi / 2, 3.0, 3.0, 3.0, 3.0] * 2
 
-DRIVER_PARAMS = (
+DRIVER_PARAMS = Schema((
     *realtime_params((0,)),
     Param("port", "str", "/dev/ttyUSB0", "serial device of the RS-485 dongle"),
     Param("baud", "int", 8000000, "bus baud rate", min=9600, max=12000000),
@@ -79,7 +79,8 @@ DRIVER_PARAMS = (
     Param("diagnostics_rate_hz", "float", 1.0, "/diagnostics rate [Hz]", min=0.1, max=100.0),
     Param("shutdown_timeout_s", "float", 1.0, "wait this long for the bus thread to stop at shutdown [s]",
           min=0.01, max=60.0),
-)
+), relations=(Ordered(("position_min", "position_max"), strict=True),
+              Ordered(("motor_position_min", "motor_position_max"), strict=True)))
 
 SENSOR_PARAMS = (
     Param("port", "str", "/dev/ttyACM0", "serial device of the sensing board (USB CDC)"),

@@ -1,7 +1,7 @@
 """Typed parameter schemas shared by every node and by the in-process runner.
 
-A node lists its parameters once as a tuple of :class:`Param`; the same schema
-declares them on an rclpy node (type, default, description, range) and
+A node lists its parameters once as a :class:`Schema` (a tuple of :class:`Param`, with the relations between
+them, :class:`Ordered`); the same schema declares them on an rclpy node (type, default, description, range) and
 validates a plain dict read from ``params/*.yaml`` for in-process use, so a
 node and the lockstep runner can never disagree about a value. Every failure
 raises :class:`ParameterError` with a message naming ``node.key``.
@@ -104,6 +104,40 @@ class Param:
             raise ParameterError(f"{key}: {value!r} is above the maximum {self.max!r}")
 
 
+@dataclass(frozen=True)
+class Ordered:
+    """Cross-field rule: the values of ``keys`` must not decrease in the order given (``strict``: must increase),
+    e.g. Ordered(("t_min", "t_nom", "t_max")); arrays of one length element by element."""
+
+    keys: tuple
+    strict: bool = False
+
+    def check(self, node: str, values: Mapping[str, Any]) -> None:
+        rel = "<" if self.strict else "<="
+        for lo, hi in zip(self.keys, self.keys[1:]):
+            a, b = values[lo], values[hi]
+            pairs = [("", a, b)] if not isinstance(a, (list, tuple)) else [
+                (f"[{i}]", x, y) for i, (x, y) in enumerate(zip(a, b))]
+            for idx, x, y in pairs:
+                if x > y or (self.strict and x == y):
+                    raise ParameterError(f"{node}.{lo}{idx}: {x!r} must be {rel} {node}.{hi}{idx} ({y!r})")
+
+
+class Schema(tuple):
+    """A node's parameters (a tuple of Param, iterated as before) and the relations between them, checked after
+    each value is: ``Schema(params, relations=(Ordered(...), ...))``."""
+
+    def __new__(cls, params=(), relations=()):
+        obj = super().__new__(cls, params)
+        names = {p.name for p in obj}
+        for r in relations:
+            missing = [k for k in r.keys if k not in names]
+            if missing:
+                raise ValueError(f"relation {r} names unknown parameters {missing}")
+        obj.relations = tuple(relations)
+        return obj
+
+
 def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
             require_all: bool = False) -> dict[str, Any]:
     """Validate ``values`` against ``schema``: an unknown key is an error naming it; a missing one takes its
@@ -120,6 +154,8 @@ def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
             raise ParameterError(f"{node}.{p.name}: missing from the parameter file")
         else:
             out[p.name] = p.check(node, p.default)
+    for rel in getattr(schema, "relations", ()):
+        rel.check(node, out)
     return out
 
 
@@ -174,22 +210,27 @@ STEP_WIDTH_MIN = Param("step_width_min", "float", 0.05, "reachability: inner lat
 STEP_WIDTH_MAX = Param("step_width_max", "float", 0.25, "reachability: outer lateral bound of a step [m]", min=0.0,
                        max=1.0, shared=True)
 REACH_PARAMS = (STEP_LENGTH_MAX, STEP_WIDTH_MIN, STEP_WIDTH_MAX)
+REACH_ORDER = Ordered(("step_width_min", "step_width_max"))  # for every schema that holds REACH_PARAMS
 SHARED_PARAMS = (CONTROL_RATE, *REACH_PARAMS)
 
 # Real-time hygiene of a control process (what ros2_control does for its loop): declared by the nodes that
 # are a process's root (the sim, bruce-control's WBC node, the stand-alone controllers, the BEAR driver).
-SCHED_PRIORITY = Param("sched_fifo_priority", "int", 0, "run every thread of this process under SCHED_FIFO at "
-                       "this priority (0 = the normal scheduler; needs CAP_SYS_NICE)", min=0, max=99)
+FIFO_PRIORITY = 50  # the control loop's SCHED_FIFO priority where it is on by default (ros2_control's default too)
 
 
-def realtime_params(cpus: tuple = ()) -> tuple:
-    """The real-time parameters of a process's root node, its default CPUs ``cpus``. The graph's defaults
-    are for the robot's 2-core computer: the robot's side (sim or BEAR driver) on CPU 0, bruce-control on
-    CPU 1 (measured here, real-time graph walking at 500 Hz: sensor-to-command latency p99 4.7 -> 3.5 ms
-    pinned, 2.4 ms also with the viewer on /robot_state). A CPU the process may not use is reported at
-    start-up and the process runs unpinned."""
+def realtime_params(cpus: tuple = (), fifo: int = 0) -> tuple:
+    """The real-time parameters of a process's root node, its default CPUs ``cpus`` and SCHED_FIFO priority
+    ``fifo``. The graph's defaults are for the robot's 2-core computer: the robot's side (sim or BEAR driver)
+    on CPU 0, bruce-control on CPU 1 (measured here, real-time graph walking at 500 Hz: sensor-to-command
+    latency p99 4.7 -> 3.5 ms pinned, 2.4 ms also with the viewer on /robot_state); the sim and bruce-control
+    under SCHED_FIFO (p99 2.3-6.1 ms without, 1.6-1.8 ms with; README *Status*). A CPU the process may not
+    use, or a priority the system refuses (no rtprio limit, no CAP_SYS_NICE), is a warning at start-up and the
+    process runs unpinned or on the normal scheduler."""
     return (Param("cpu_affinity", "int_array", list(cpus), "pin every thread of this process to these CPUs "
-                  "([] = no pinning)", min=0, max=1023), SCHED_PRIORITY)
+                  "([] = no pinning)", min=0, max=1023),
+            Param("sched_fifo_priority", "int", int(fifo), "run every thread of this process under SCHED_FIFO at "
+                  "this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning "
+                  "and the normal scheduler)", min=0, max=99))
 
 
 REALTIME_PARAMS = realtime_params()  # unpinned

@@ -1,10 +1,10 @@
 """Parameters of the planner node (paper Table I and section IV)."""
 
-from bruce_description.params import REACH_PARAMS, REALTIME_PARAMS, Param
+from bruce_description.params import REACH_ORDER, REACH_PARAMS, REALTIME_PARAMS, Ordered, Param, Schema
 
 NODE_NAME = "bruce_planner"
 
-PLANNER_PARAMS = (
+PLANNER_PARAMS = Schema((
     *REALTIME_PARAMS,
     Param("n_steps", "int", 3, "preview steps N_s (the paper: 3 works best)", min=1, max=6),
     Param("w_b", "float_array", [100.0, 100.0], "DCM-offset weight W_b (x, y), Table I", min=0.0, length=2),
@@ -46,4 +46,4 @@ PLANNER_PARAMS = (
           "stand-alone planner publishes every plan [Hz]", min=1.0, max=4000.0),
     Param("state_timeout_s", "float", 0.05, "RobotState older than this -> no new plan [s]", min=0.001,
           max=10.0),
-)
+), relations=(Ordered(("t_min", "t_nom", "t_max")), REACH_ORDER))

@@ -1,6 +1,15 @@
 """Parameters of the WBC node (paper Table II, section V)."""
 
-from bruce_description.params import CONTROL_RATE, REACH_PARAMS, Param, realtime_params
+from bruce_description.params import (
+    CONTROL_RATE,
+    FIFO_PRIORITY,
+    REACH_ORDER,
+    REACH_PARAMS,
+    Ordered,
+    Param,
+    Schema,
+    realtime_params,
+)
 
 NODE_NAME = "bruce_wbc"
 
@@ -9,8 +18,8 @@ def _v3(name, default, desc, lo=0.0, hi=1e6):
     return Param(name, "float_array", list(default), desc, min=lo, max=hi, length=3)
 
 
-WBC_PARAMS = (
-    *realtime_params((1,)),
+WBC_PARAMS = Schema((
+    *realtime_params((1,), FIFO_PRIORITY),
     _v3("lin_w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II"),
     _v3("lin_kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
     _v3("lin_kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),
@@ -91,4 +100,4 @@ WBC_PARAMS = (
           "after its planned end, else FAULT [s]", min=0.0, max=5.0),
     Param("damping_kd", "float", 1.0, "joint damping commanded in DAMPING/FALLEN/FAULT [N m s/rad]", min=0.0,
           max=20.0),
-)
+), relations=(Ordered(("f_min", "f_max")), Ordered(("rearm_tilt", "fall_tilt"), strict=True), REACH_ORDER))
