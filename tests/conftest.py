@@ -27,6 +27,14 @@ DOMAIN_RANGE = 100  # ROS_DOMAIN_ID 1-100: the range whose ports stay below Linu
 _domains = itertools.count((os.getpid() % 20) * 5)  # distinct per test run and test
 
 
+def pytest_sessionstart(session):
+    """Shared-memory files of Fast DDS processes killed in earlier runs go first (the suite's own killed graphs
+    leave some behind)."""
+    from bruce_description.rosenv import clean_stale_shm
+
+    clean_stale_shm()
+
+
 @pytest.fixture
 def ros_domain(monkeypatch):
     domain = next(_domains) % DOMAIN_RANGE + 1

@@ -72,3 +72,25 @@ def test_env_sh(opt_in, rng, expected, warns):
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == (expected if expected is not None else "<unset>")
     assert ("warning" in out.stderr) == warns, out.stderr
+
+
+def test_clean_stale_shm_removes_only_unlocked_fast_dds_files(tmp_path):
+    """A segment whose lock file nobody holds goes with its semaphore; one in use (its lock file flocked, as
+    a live Fast DDS process holds it) and every other file stay."""
+    import fcntl
+
+    for base in ("fastrtps_dead0123456789ab", "fastrtps_port7411", "fastrtps_live0123456789ab"):
+        for name in (base, base + "_el", f"sem.{base}_mutex"):
+            (tmp_path / name).write_bytes(b"x")
+    (tmp_path / "fastrtps_nolock").write_bytes(b"x")  # no lock file: not ours to judge
+    (tmp_path / "other_el").write_bytes(b"x")
+    fd = os.open(tmp_path / "fastrtps_live0123456789ab_el", os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH)
+        assert rosenv.clean_stale_shm(tmp_path) == 6
+    finally:
+        os.close(fd)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "fastrtps_live0123456789ab", "fastrtps_live0123456789ab_el", "fastrtps_nolock", "other_el",
+        "sem.fastrtps_live0123456789ab_mutex"]
+    assert rosenv.clean_stale_shm(tmp_path / "missing") == 0

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bruce_description.params import COMMON_FILE, default_params_dir
-from bruce_description.rosenv import apply_ros_env_defaults
+from bruce_description.rosenv import apply_ros_env_defaults, clean_stale_shm
 
 COLOURS = ("\033[36m", "\033[33m", "\033[35m", "\033[32m", "\033[34m", "\033[31m")
 RESET = "\033[0m"
@@ -122,6 +122,10 @@ class Launcher:
         """Start every node; on any error (or a signal) while starting, stop the ones started."""
         if self.log_dir:
             self.log_dir.mkdir(parents=True, exist_ok=True)
+        if self.env.get("RMW_IMPLEMENTATION") == "rmw_fastrtps_cpp":
+            removed = clean_stale_shm()  # what killed Fast DDS processes left in /dev/shm
+            if removed and not self.quiet:
+                print(f"[launch] removed {removed} stale Fast DDS shared-memory files from /dev/shm", flush=True)
         self._install_handlers(STOP_SIGNALS)
         try:
             # robot side first (the end of the list), controllers last; stopped in the reverse order

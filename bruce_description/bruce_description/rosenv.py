@@ -9,8 +9,10 @@ warning on stderr, never silently replaced. ``scripts/env.sh`` applies the same 
 
 from __future__ import annotations
 
+import fcntl
 import os
 import sys
+from pathlib import Path
 from typing import MutableMapping
 
 NETWORK_OPT_IN = "BRUCE_NETWORK_DISCOVERY"
@@ -50,6 +52,49 @@ def apply_ros_env_defaults(env: MutableMapping[str, str] | None = None) -> Mutab
                        f"{NETWORK_OPT_IN} is not set to a true value: DDS discovery may leave this machine")
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     return env
+
+
+SHM_DIR = Path("/dev/shm")
+SHM_PREFIX = "fastrtps_"  # Fast DDS's shared-memory segments and ports: NAME, NAME_el (its lock), sem.NAME_mutex
+SHM_LOCK_SUFFIX = "_el"
+
+
+def clean_stale_shm(shm_dir: Path = SHM_DIR) -> int:
+    """Remove the shared-memory files that Fast DDS processes killed without a clean exit left behind (what
+    Fast DDS's ``fastdds shm clean`` does): a segment or port whose lock file ``NAME_el`` no live process holds
+    (an exclusive ``flock`` on it succeeds) goes, with its lock file and its ``sem.NAME_mutex``. Files in use are
+    never touched. Returns the number of files removed. Without it, files accumulate over killed runs (451 files,
+    39 MB here once, after many killed test graphs)."""
+    removed = 0
+    try:
+        names = os.listdir(shm_dir)
+    except OSError:
+        return 0
+    for lock_name in names:
+        if not (lock_name.startswith(SHM_PREFIX) and lock_name.endswith(SHM_LOCK_SUFFIX)):
+            continue
+        base = lock_name[:-len(SHM_LOCK_SUFFIX)]
+        try:
+            fd = os.open(shm_dir / lock_name, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held (shared) by every live user of the file
+        except OSError:
+            os.close(fd)
+            continue
+        try:  # remove while holding the lock, the lock file last
+            for name in (base, f"sem.{base}_mutex", lock_name):
+                try:
+                    os.unlink(shm_dir / name)
+                    removed += 1
+                except FileNotFoundError:
+                    pass
+                except OSError:
+                    break
+        finally:
+            os.close(fd)
+    return removed
 
 
 def to_ros_time(t: float):
