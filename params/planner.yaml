@@ -2,7 +2,7 @@
 bruce_planner:
   ros__parameters:
     cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
-    sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
+    sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     n_steps: 3  # preview steps N_s (the paper: 3 works best)
     w_b: [100.0, 100.0]  # DCM-offset weight W_b (x, y), Table I
     w_l: [1.0, 1.0]  # step weight W_l (x, y), Table I

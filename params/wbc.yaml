@@ -2,7 +2,7 @@
 bruce_wbc:
   ros__parameters:
     cpu_affinity: [1]  # pin every thread of this process to these CPUs ([] = no pinning)
-    sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs CAP_SYS_NICE)
+    sched_fifo_priority: 50  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
     lin_kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]
     lin_kd: [5.0, 5.0, 10.0]  # linear momentum Kd on the CoM velocity [1/s]

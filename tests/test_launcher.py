@@ -147,8 +147,9 @@ def test_signals_during_the_shutdown_do_not_interrupt_it(launch):
 
 
 def test_lockstep_runs_unpinned_and_real_time_keeps_the_pinning_of_params():
-    """The CPU pinning of params/ (sim on CPU 0, bruce-control on CPU 1) is for real time; in lockstep the
-    graph overrides it with every CPU the launcher may use (pinned, the lockstep sim outran the observers)."""
+    """The real-time settings of params/ (sim on CPU 0, bruce-control on CPU 1, both SCHED_FIFO) are for real
+    time; in lockstep the graph overrides them with every CPU the launcher may use and the normal scheduler
+    (pinned, the lockstep sim outran the observers)."""
     import os
 
     from bruce_bringup.graph import GraphOptions, graph_specs
@@ -159,8 +160,8 @@ def test_lockstep_runs_unpinned_and_real_time_keeps_the_pinning_of_params():
         real = {s.name: s.ros_args for s in graph_specs(GraphOptions(lockstep=False, compose=compose))}
         roots = ["sim", "control"] if compose else ["sim", "wbc", "planner", "estimator"]
         for name in roots:
-            assert every in lock[name], (name, lock[name])
-            assert not any(a.startswith("cpu_affinity") for a in real[name]), (name, real[name])
+            assert every in lock[name] and "sched_fifo_priority:=0" in lock[name], (name, lock[name])
+            assert not any(a.startswith(("cpu_affinity", "sched_fifo")) for a in real[name]), (name, real[name])
     # a user's own value comes later on the command line, so it wins
     spec = {s.name: s for s in graph_specs(GraphOptions(lockstep=True, sim_params={"cpu_affinity": "[1]"}))}
     args = spec["sim"].ros_args

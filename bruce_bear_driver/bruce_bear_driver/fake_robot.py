@@ -153,11 +153,13 @@ def main(argv=None) -> int:
         link.symlink_to(port)
     print(f"bruce-fake-robot: BEAR bus {args.link_dir / 'bear'} -> {robot.bus.port}, sensing board "
           f"{args.link_dir / 'sensors'} -> {robot.sensor_port}", flush=True)
-    # the fake robot is the hardware path's sim: it takes the sim's real-time settings (params/sim.yaml's
-    # cpu_affinity, sched_fifo_priority), before its bus thread starts (threads inherit them)
+    # the fake robot is the hardware path's sim: it takes the sim's CPU (params/sim.yaml's cpu_affinity) before its
+    # bus thread starts (threads inherit it), but not the sim's SCHED_FIFO: it shares that CPU with the BEAR driver
+    # and the sensing board, and under SCHED_FIFO it starved them (measured: no valid state within 200 s in 1 of 2
+    # runs). On the robot the hardware answers from its own chips.
     from bruce_description.ros_runtime import apply_realtime
 
-    done = apply_realtime(robot.sim.params)
+    done = apply_realtime({**robot.sim.params, "sched_fifo_priority": 0})
     if done:
         print(f"bruce-fake-robot: real-time settings: {done}", flush=True)
     stop = threading.Event()

@@ -82,10 +82,12 @@ def graph_specs(o: GraphOptions) -> list[NodeSpec]:
         extra += ["-r", f"__ns:=/{o.namespace.strip('/')}"]
     for r in o.remap:
         extra += ["-r", r]
-    # Lockstep runs unpinned (every CPU this launcher may use): the CPU pinning of params/ is for real time.
-    # Pinned, the lockstep sim ran 1.6x real time and an observer in Python (the tests' recorder, ~0.5 ms
-    # per message) lost 25-35 % of the 100 Hz samples; the planner in its own process fell behind too.
-    unpin = _p("cpu_affinity", sorted(os.sched_getaffinity(0))) if o.lockstep and not hw else []
+    # Lockstep runs unpinned (every CPU this launcher may use) on the normal scheduler: the real-time settings of
+    # params/ are for real time. Pinned, the lockstep sim ran 1.6x real time and an observer in Python (the tests'
+    # recorder, ~0.5 ms per message) lost 25-35 % of the 100 Hz samples; the planner in its own process fell
+    # behind too. Under SCHED_FIFO a lockstep sim would outrun such observers the same way.
+    unpin = (_p("cpu_affinity", sorted(os.sched_getaffinity(0))) + _p("sched_fifo_priority", 0)
+             if o.lockstep and not hw else [])
     # The sim stamps a tick's joint states, IMU and foot switches alike: the estimator pairs them by stamp, and
     # reads them reliably (lockstep counts on every sample; the hardware's sensor streams are best effort)
     sync = [] if hw else ["-p", "bruce_estimator:sync_inputs_by_stamp:=true",

@@ -100,7 +100,8 @@ def apply_realtime(p: dict, log=None) -> dict:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))
             done["sched_fifo_priority"] = prio
         except OSError as exc:
-            done["sched_fifo_error"] = str(exc)
+            done["sched_fifo_error"] = (f"{exc}: normal scheduler (grant an rtprio limit or CAP_SYS_NICE, or set "
+                                        "sched_fifo_priority: 0)")
     if log is not None and done:
         (log.warning if any(k.endswith("error") for k in done) else log.info)(f"real-time settings: {done}")
     return done

@@ -1,12 +1,12 @@
 """Parameters of the sim node (declared by the node, loaded by the in-process runner)."""
 
-from bruce_description.params import CONTROL_RATE, Param, realtime_params
+from bruce_description.params import CONTROL_RATE, FIFO_PRIORITY, Param, realtime_params
 
 NODE_NAME = "bruce_sim"
 TERRAINS = ("flat", "slats", "slope", "soft", "sliding")
 
 SIM_PARAMS = (
-    *realtime_params((0,)),
+    *realtime_params((0,), FIFO_PRIORITY),
     # time
     Param("physics_dt", "float", 0.0005, "physics step [s]", min=1e-5, max=0.005),
     CONTROL_RATE,  # sensors published and one control period simulated per tick
