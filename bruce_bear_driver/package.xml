@@ -12,6 +12,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>bruce_msgs</exec_depend>
   <exec_depend>bruce_sim</exec_depend>
+  <exec_depend>bruce_common</exec_depend>
   <exec_depend>bruce_description</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

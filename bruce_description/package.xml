@@ -3,7 +3,7 @@
 <package format="3">
   <name>bruce_description</name>
   <version>0.1.0</version>
-  <description>BRUCE robot model (MJCF for MuJoCo and Pinocchio), joint order, frames, limits, shared parameter handling.</description>
+  <description>BRUCE robot model (MJCF for MuJoCo and Pinocchio), joint order, frames, limits, the state and joint-command contracts.</description>
   <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-numpy</exec_depend>

@@ -9,6 +9,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_common</exec_depend>
   <exec_depend>bruce_description</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

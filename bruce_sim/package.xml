@@ -13,6 +13,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_common</exec_depend>
   <exec_depend>bruce_description</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

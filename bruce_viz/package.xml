@@ -15,8 +15,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_common</exec_depend>
   <exec_depend>bruce_description</exec_depend>
-  <exec_depend>bruce_bringup</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_common</exec_depend>
   <exec_depend>bruce_description</exec_depend>
   <exec_depend>bruce_planner</exec_depend>
   <exec_depend>python3-numba</exec_depend>

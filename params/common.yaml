@@ -1,4 +1,4 @@
-# Graph-wide parameters: generated from bruce_description.params.SHARED_PARAMS by scripts/gen_params_yaml.py; edit values here.
+# Graph-wide parameters: generated from bruce_common.params.SHARED_PARAMS by scripts/gen_params_yaml.py; edit values here.
 # Every node that declares one of them reads it from here (a ROS 2 wildcard section): launch with --params-file common.yaml --params-file <node>.yaml.
 /**:
   ros__parameters:

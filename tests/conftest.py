@@ -17,7 +17,7 @@ PARAMS = ROOT / "params"
 
 def control_period() -> float:
     """The graph's control period [s] (params/common.yaml's control_rate_hz)."""
-    from bruce_description.params import COMMON_FILE, load_params_file
+    from bruce_common.params import COMMON_FILE, load_params_file
 
     return 1.0 / float(load_params_file(PARAMS / COMMON_FILE, "/**")["control_rate_hz"])
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -30,7 +30,7 @@ _domains = itertools.count((os.getpid() % 20) * 5)  # distinct per test run and 
 def pytest_sessionstart(session):
     """Shared-memory files of Fast DDS processes killed in earlier runs go first (the suite's own killed graphs
     leave some behind)."""
-    from bruce_description.rosenv import clean_stale_shm
+    from bruce_common.rosenv import clean_stale_shm
 
     clean_stale_shm()
 

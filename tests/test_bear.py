@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from bruce_common.params import resolve
 
 from bruce_bear_driver import protocol as bp
 from bruce_bear_driver.bus_loop import BusLoop
@@ -28,7 +29,6 @@ from bruce_bear_driver.sensor_board import ImuAverager, SensorFrameParser, Senso
 from bruce_bear_driver.transmission import Transmission
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
-from bruce_description.params import resolve
 
 N = desc.N_JOINTS
 IDS = list(range(1, 11))
@@ -665,7 +665,7 @@ def test_bus_loop_reports_its_longest_publish_gap_and_where_it_went():
 
 
 def test_gap_meter_gives_the_longest_gap_of_its_window():
-    from bruce_description.state import GapMeter
+    from bruce_common.timing import GapMeter
 
     t = iter([0.0, 1.0, 3.5, 4.0, 4.2])
     g = GapMeter(clock=lambda: next(t))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from bruce_description import cdr
+from bruce_common import cdr
 from bruce_description import model as desc
 
 

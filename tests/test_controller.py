@@ -104,7 +104,7 @@ def test_one_command_per_state_stamped_with_its_time():
 
 
 def test_a_failed_qp_holds_the_last_torques_then_faults_after_qp_fail_ticks():
-    from bruce_planner.qp import QPResult
+    from bruce_common.qp import QPResult
 
     r = InprocRunner()
     r.run_until(1.0)  # standing

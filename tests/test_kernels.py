@@ -10,7 +10,7 @@ import sys
 SCRIPT = r"""
 import numpy as np
 from numba.core.registry import CPUDispatcher
-from bruce_description import fastmath
+from bruce_common import fastmath
 from bruce_estimator import kernels as EK
 from bruce_wbc import kernels as WK
 from bruce_bringup.inproc import InprocRunner

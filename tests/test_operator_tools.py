@@ -49,9 +49,8 @@ def test_gamepad_axes_map_to_limited_commands():
 
 @pytest.mark.ros
 def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
+    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
-
-    from bruce_description.ros_runtime import reliable_qos
 
     got = []
     rclpy_node.create_subscription(Twist, "cmd_vel", lambda m: got.append((m.linear.x, m.angular.z)),
@@ -75,9 +74,8 @@ def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
 
 @pytest.mark.ros
 def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tmp_path):
+    from bruce_common.ros_runtime import reliable_qos
     from diagnostic_msgs.msg import DiagnosticArray
-
-    from bruce_description.ros_runtime import reliable_qos
 
     diag = {}
 
@@ -116,7 +114,7 @@ def test_colcon_build_produces_what_ros2_run_uses(tmp_path):
     """colcon build into a temporary install space: the ament index entry and lib/<pkg>/<exe>
     exist, and an executable runs from there (bruce_msgs comes from the environment)."""
     cmd = ["colcon", "build", "--base-paths", str(ROOT), "--packages-ignore", "bruce_msgs",
-           "--packages-select", "bruce_description", "bruce_sim", "bruce_bear_driver",  # and what the driver needs
+           "--packages-select", "bruce_common", "bruce_description", "bruce_sim", "bruce_bear_driver",  # + its deps
            "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install")]
     out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]

@@ -1,12 +1,12 @@
 """Parameter files validate; bad values fail with a message naming the key."""
 
 import pytest
+from bruce_common.params import Param, ParameterError, load_node_params, load_params_file, resolve
 
 from bruce_bear_driver.config import DRIVER_PARAMS, SENSOR_NODE_NAME, SENSOR_PARAMS
 from bruce_bear_driver.config import NODE_NAME as DRIVER_NODE
 from bruce_bringup.hold_node import HOLD_PARAMS
 from bruce_bringup.hold_node import NODE_NAME as HOLD_NODE
-from bruce_description.params import Param, ParameterError, load_node_params, load_params_file, resolve
 from bruce_estimator.config import ESTIMATOR_PARAMS
 from bruce_estimator.config import NODE_NAME as ESTIMATOR_NODE
 from bruce_planner.config import NODE_NAME as PLANNER_NODE
@@ -43,7 +43,7 @@ def test_params_file_defaults_match_the_declared_defaults(node, schema, fname):
 
 
 def test_common_file_holds_every_shared_parameter_at_its_default():
-    from bruce_description.params import COMMON_FILE, SHARED_PARAMS
+    from bruce_common.params import COMMON_FILE, SHARED_PARAMS
 
     values = load_params_file(PARAMS / COMMON_FILE, "/**")
     assert set(values) == {p.name for p in SHARED_PARAMS}
@@ -62,7 +62,7 @@ def test_a_missing_key_takes_its_default_and_require_all_names_it():
 
 # --- what a node process is started with (issue 15.6): one rule for the nodes and the in-process loader -----
 def _sources(tmp_path, text: str, *extra: str):
-    from bruce_description.params import check_parameter_sources
+    from bruce_common.params import check_parameter_sources
 
     f = tmp_path / "p.yaml"
     f.write_text(text)
@@ -89,7 +89,7 @@ def test_good_parameter_sources_pass(tmp_path):
 
 
 def test_a_missing_parameter_file_is_one_line_naming_it(tmp_path):
-    from bruce_description.params import check_parameter_sources
+    from bruce_common.params import check_parameter_sources
 
     with pytest.raises(ParameterError, match=r"nope\.yaml: cannot read the parameter file"):
         check_parameter_sources({PLANNER_NODE: PLANNER_PARAMS}, ["--ros-args", "--params-file",
@@ -180,10 +180,9 @@ def test_an_empty_list_default_is_declared_with_its_element_type(ros_domain):
     """cpu_affinity defaults to [] (no pinning): declared from the bare default, rclpy took it for a byte array
     and refused every process's `cpu_affinity: [1]` from a file (the real-time settings could not be used)."""
     import rclpy
+    from bruce_common.params import REALTIME_PARAMS, declare_and_load
     from rclpy.context import Context
     from rclpy.parameter import Parameter
-
-    from bruce_description.params import REALTIME_PARAMS, declare_and_load
 
     ctx = Context()
     rclpy.init(context=ctx)

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from bruce_common.params import load_node_params
 
-from bruce_description.params import load_node_params
 from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 from bruce_planner.core import (
     LEFT,
@@ -234,7 +234,7 @@ def test_solver_failure_keeps_the_previous_plan_and_is_counted(monkeypatch):
     q, _, _ = nominal_state(p, (0.0, 0.0, 0.0), stance=RIGHT, heading=0.0, p0=(0.0, -0.07), t0=0.0)
     good = planner.tick(0.01, q.xi, OMEGA, 0.0, feet, False)
     kept = good.footholds.copy()
-    from bruce_planner.qp import QPResult
+    from bruce_common.qp import QPResult
 
     monkeypatch.setattr(planner.qp.backend, "solve",
                         lambda *a, **kw: QPResult(np.full(planner.qp.n, np.nan), -2, 1.0))

@@ -7,7 +7,7 @@ import subprocess
 
 import pytest
 
-from bruce_description import rosenv
+from bruce_common import rosenv
 
 from .conftest import ROOT
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import threading
 import time
 
-from bruce_description.state import GapMeter
+from bruce_common.timing import GapMeter
 
 
 class BusLoop:

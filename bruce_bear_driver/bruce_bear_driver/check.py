@@ -118,7 +118,7 @@ def table(rows: list[dict], names) -> str:
 
 
 def main(argv=None) -> int:
-    from bruce_description.params import ParameterError, default_params_dir, load_node_params
+    from bruce_common.params import ParameterError, default_params_dir, load_node_params
 
     ap = argparse.ArgumentParser(prog="bruce-bear-check", description=__doc__.splitlines()[0])
     ap.add_argument("--port", default=None, help="serial device (default: the driver's parameter file)")

@@ -2,7 +2,7 @@
 
 import math
 
-from bruce_description.params import Ordered, Param, Schema, realtime_params
+from bruce_common.params import Ordered, Param, Schema, realtime_params
 
 NODE_NAME = "bruce_bear_driver"
 SENSOR_NODE_NAME = "bruce_sensor_board"

@@ -25,9 +25,9 @@ import tty
 from pathlib import Path
 
 import numpy as np
+from bruce_common.params import load_node_params
 
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
-from bruce_description.params import load_node_params
 
 from .fake_bus import FORCE_GAIN_UNITS, FakeBearChain, Faults, PtyServer, sensor_frame
 from .protocol import Stat
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
     # bus thread starts (threads inherit it), but not the sim's SCHED_FIFO: it shares that CPU with the BEAR driver
     # and the sensing board, and under SCHED_FIFO it starved them (measured: no valid state within 200 s in 1 of 2
     # runs). On the robot the hardware answers from its own chips.
-    from bruce_description.ros_runtime import apply_realtime
+    from bruce_common.ros_runtime import apply_realtime
 
     done = apply_realtime({**robot.sim.params, "sched_fifo_priority": 0})
     if done:

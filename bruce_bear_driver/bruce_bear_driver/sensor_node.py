@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import time
 
-from bruce_description import ros_runtime
-from bruce_description.params import declare_and_load
-from bruce_description.ros_runtime import reliable_qos
+from bruce_common.params import declare_and_load
+from bruce_common.ros_runtime import reliable_qos
+
+from bruce_common import ros_runtime
 
 from .config import SENSOR_NODE_NAME, SENSOR_PARAMS
 from .sensor_board import SensorReader

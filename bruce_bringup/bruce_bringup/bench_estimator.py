@@ -10,8 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from bruce_description.params import load_node_params
+from bruce_common.params import load_node_params
 
 from .bench_sim import percentiles
 from .hold_node import hold_command

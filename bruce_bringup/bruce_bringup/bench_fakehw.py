@@ -11,7 +11,7 @@ from pathlib import Path
 
 
 def run(out: Path, stand_s: float = 30.0, walk_s: float = 20.0, cmd=(0.2, 0.0, 0.0), params_dir=None) -> dict:
-    from bruce_description.rosenv import apply_ros_env_defaults
+    from bruce_common.rosenv import apply_ros_env_defaults
 
     from .drive import drive
     from .graph import GraphOptions, graph_specs

@@ -80,7 +80,7 @@ def role_main(argv) -> int:
     ap.add_argument("--rate", type=float, required=True)
     ap.add_argument("--seconds", type=float, required=True)
     a = ap.parse_args(argv)
-    from bruce_description import ros_runtime
+    from bruce_common import ros_runtime
 
     ros_runtime.init([])
     import rclpy
@@ -159,7 +159,7 @@ def _case(type_name: str, executor: str, qos: str, rate: float, seconds: float) 
 
 
 def run(out: Path, seconds: float = 4.0, rate: float = 1000.0, types=None, executors=EXECUTORS, qos=QOS) -> dict:
-    from bruce_description.rosenv import apply_ros_env_defaults
+    from bruce_common.rosenv import apply_ros_env_defaults
 
     apply_ros_env_defaults()
     out.mkdir(parents=True, exist_ok=True)

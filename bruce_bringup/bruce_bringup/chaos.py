@@ -41,11 +41,11 @@ class Graph:
 
     def __init__(self, lockstep: bool = True, compose: bool = True, log_dir: Path | None = None, **opts):
         import rclpy
+        from bruce_common.ros_runtime import reliable_qos
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
 
-        from bruce_description.ros_runtime import reliable_qos
         from bruce_msgs.msg import ControllerStatus
 
         from .graph import GraphOptions, graph_specs
@@ -140,10 +140,10 @@ class Graph:
 def future_stamped_command(log_dir=None) -> Outcome:
     out = Outcome("a /joint_commands stamped 1000 s ahead (lockstep)",
                   "rejected and counted; lockstep keeps waiting for each tick's command")
+    from bruce_common.ros_runtime import reliable_qos
     from builtin_interfaces.msg import Time
 
     from bruce_description import model as desc
-    from bruce_description.ros_runtime import reliable_qos
     from bruce_msgs.msg import JointCommand
 
     g = Graph(log_dir=log_dir)
@@ -205,7 +205,7 @@ def paused_controller(pause_s: float = 1.0, log_dir=None) -> Outcome:
 
 _FLOOD = r"""
 import math, sys, time
-from bruce_description import ros_runtime, model as desc
+from bruce_common import ros_runtime, model as desc
 ros_runtime.init([])
 import rclpy
 from rclpy.node import Node
@@ -261,9 +261,8 @@ def invalid_command_flood(seconds: float = 3.0, log_dir=None) -> Outcome:
 def extreme_cmd_vel(log_dir=None) -> Outcome:
     out = Outcome("/cmd_vel of 100 m/s while walking (lockstep)",
                   "clamped to the speed limit and reported on /diagnostics; the step-by-step filter ramps it")
+    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
-
-    from bruce_description.ros_runtime import reliable_qos
 
     g = Graph(log_dir=log_dir)
     try:
@@ -298,9 +297,8 @@ def planner_dies(log_dir=None) -> Outcome:
         assert g.standing(), "never stood"
         g.request(modes.WALKING)
         assert g.spin(20.0, lambda: g.mode() == modes.WALKING), f"never walked: {g.status.reason if g.status else '?'}"
+        from bruce_common.ros_runtime import reliable_qos
         from geometry_msgs.msg import Twist
-
-        from bruce_description.ros_runtime import reliable_qos
 
         pub = g.node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
         cmd = Twist()
@@ -369,7 +367,7 @@ INJECTIONS = {"future_stamped_command": future_stamped_command, "paused_controll
 
 
 def run(out_dir: Path, only=None) -> list:
-    from bruce_description.rosenv import apply_ros_env_defaults
+    from bruce_common.rosenv import apply_ros_env_defaults
 
     apply_ros_env_defaults()
     out_dir.mkdir(parents=True, exist_ok=True)

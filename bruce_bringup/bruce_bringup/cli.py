@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from bruce_description.rosenv import apply_ros_env_defaults
+from bruce_common.rosenv import apply_ros_env_defaults
 
 from .launcher import Launcher
 
@@ -105,10 +105,10 @@ def cmd_demo(args) -> int:
 def cmd_walk_demo(args) -> int:
     """Stand, walk forward at --vx, stop and stand again, on the full graph; then a summary."""
     import rclpy
+    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
 
-    from bruce_description.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
 

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import sys
 
-from bruce_description import ros_runtime
-from bruce_description.params import ParameterError
+from bruce_common.params import ParameterError
+
+from bruce_common import ros_runtime
 
 NAME = "bruce_control"
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from bruce_common.params import load_node_params
 
 from bruce_bear_driver.config import DRIVER_PARAMS
 from bruce_bear_driver.config import NODE_NAME as DRIVER
@@ -19,7 +20,6 @@ from bruce_bear_driver.fake_robot import FakeRobot
 from bruce_bear_driver.protocol import BearBus
 from bruce_bear_driver.sensor_board import SensorFrameParser
 from bruce_description import model as desc
-from bruce_description.params import load_node_params
 
 
 class HardwareLoop:

@@ -18,7 +18,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bruce_description.params import default_params_dir
+from bruce_common.params import default_params_dir
 
 from .launcher import NodeSpec, node_spec
 

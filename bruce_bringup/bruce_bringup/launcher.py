@@ -28,8 +28,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bruce_description.params import COMMON_FILE, default_params_dir
-from bruce_description.rosenv import apply_ros_env_defaults, clean_stale_shm
+from bruce_common.params import COMMON_FILE, default_params_dir
+from bruce_common.rosenv import apply_ros_env_defaults, clean_stale_shm
 
 COLOURS = ("\033[36m", "\033[33m", "\033[35m", "\033[32m", "\033[34m", "\033[31m")
 RESET = "\033[0m"

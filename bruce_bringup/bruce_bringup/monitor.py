@@ -21,7 +21,7 @@ class TopicMonitor:
     def __init__(self, node, topics: dict = TOPICS):
         import importlib
 
-        from bruce_description.ros_runtime import sensor_qos as _qos  # best effort: matches every writer
+        from bruce_common.ros_runtime import sensor_qos as _qos  # best effort: matches every writer
 
         self.node = node
         self.counts = {t: 0 for t in topics}
@@ -37,7 +37,7 @@ class TopicMonitor:
     def add(self, topic: str, type_spec) -> None:
         import importlib
 
-        from bruce_description.ros_runtime import sensor_qos
+        from bruce_common.ros_runtime import sensor_qos
 
         module, name = type_spec
         self.counts[topic], self.window[topic], self.rates[topic] = 0, 0, 0.0

@@ -18,7 +18,6 @@ metadata.yaml from the complete chunks. See BagWriter.
 from __future__ import annotations
 
 import argparse
-import importlib
 import io
 import os
 import re
@@ -29,15 +28,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bruce_common.msgtypes import message_class, schema_text, type_hash
+from bruce_common.rosenv import apply_ros_env_defaults
 from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
 
-from bruce_description.rosenv import apply_ros_env_defaults
-
-PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
-              "int64", "uint64", "string", "wstring"}
-SEPARATOR = "=" * 80
 CHUNK_PERIOD_S = 0.25  # a chunk is closed and on disk at least this often: the most a SIGKILL loses
 CHUNK_SIZE = 1 << 20  # ... or once it holds this many bytes
 MESSAGE_RECORD_OVERHEAD = 31  # bytes of an MCAP Message record besides its data
@@ -48,76 +44,6 @@ REINDEX_SUFFIX = ".reindex"  # the new file, until it replaces the old one
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 RECORD_PREFIX = struct.Struct("<BQ")  # opcode, length of every MCAP record
 EXIT_EXISTS = 1  # bruce record -o EXISTING
-
-
-def _share_dir(pkg: str) -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory(pkg))
-
-
-def msg_text(type_name: str) -> str:
-    """The .msg text of ``pkg/msg/Type`` (installed under share/pkg/msg/)."""
-    pkg, _, name = type_name.split("/")
-    return (_share_dir(pkg) / "msg" / f"{name}.msg").read_text()
-
-
-def _field_types(text: str, pkg: str) -> list[str]:
-    out = []
-    for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line or "=" in line.split()[0] or (len(line.split()) > 2 and line.split()[2].startswith("=")):
-            continue
-        typ = re.sub(r"\[.*\]$", "", line.split()[0])
-        typ = re.sub(r"<=\d+$", "", typ)
-        if typ in PRIMITIVES:
-            continue
-        if typ == "Header":
-            typ = "std_msgs/Header"
-        if "/" not in typ:
-            typ = f"{pkg}/{typ}"
-        p, n = typ.split("/")[0], typ.split("/")[-1]
-        out.append(f"{p}/msg/{n}")
-    return out
-
-
-def schema_text(type_name: str) -> str:
-    """ros2msg schema: the type's .msg, then every dependency (depth first, once) after a
-    line of 80 '=' and ``MSG: pkg/Type``."""
-    seen, order = {type_name}, []
-
-    def visit(t):
-        for dep in _field_types(msg_text(t), t.split("/")[0]):
-            if dep not in seen:
-                seen.add(dep)
-                order.append(dep)
-                visit(dep)
-
-    visit(type_name)
-    parts = [msg_text(type_name).rstrip("\n")]
-    for dep in order:
-        pkg, _, name = dep.split("/")
-        parts.append(f"{SEPARATOR}\nMSG: {pkg}/{name}\n{msg_text(dep).rstrip(chr(10))}")
-    return "\n".join(parts) + "\n"
-
-
-def type_hash(type_name: str) -> str:
-    import json
-
-    pkg, _, name = type_name.split("/")
-    try:
-        data = json.loads((_share_dir(pkg) / "msg" / f"{name}.json").read_text())
-    except (OSError, ValueError):
-        return ""
-    for entry in data.get("type_hashes", []):
-        if entry.get("type_name") == type_name:
-            return entry.get("hash_string", "")
-    return ""
-
-
-def message_class(type_name: str):
-    pkg, sub, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
 
 
 def qos_yaml(infos) -> tuple[str, object]:
@@ -388,7 +314,7 @@ def record_main(argv=None) -> int:
         print(refusal, file=sys.stderr)
         return EXIT_EXISTS
     apply_ros_env_defaults()
-    from bruce_description import ros_runtime
+    from bruce_common import ros_runtime
 
     stop = ros_runtime.init([])
     signal.signal(signal.SIGHUP, lambda _s, _f: stop.set())  # the terminal closed: finish the bag too
@@ -656,8 +582,9 @@ def play_main(argv=None) -> int:
                     "topic (discovery) before the first message [s]")
     args = ap.parse_args(argv)
     apply_ros_env_defaults()
-    from bruce_description import ros_runtime
-    from bruce_description.ros_runtime import reliable_qos
+    from bruce_common.ros_runtime import reliable_qos
+
+    from bruce_common import ros_runtime
 
     stop = ros_runtime.init([])
     from rclpy.node import Node

@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from bruce_description.rosenv import apply_ros_env_defaults
+from bruce_common.rosenv import apply_ros_env_defaults
+
 from bruce_wbc import modes
 
 from .monitor import TopicMonitor
@@ -44,7 +45,7 @@ def main(argv=None) -> int:
     ap.add_argument("--once", type=float, default=None, metavar="S", help="listen S seconds, print once, exit")
     args = ap.parse_args(argv)
     apply_ros_env_defaults()
-    from bruce_description import ros_runtime
+    from bruce_common import ros_runtime
 
     stop = ros_runtime.init([])
     import rclpy

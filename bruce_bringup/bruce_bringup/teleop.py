@@ -22,7 +22,7 @@ import sys
 import time
 from dataclasses import dataclass
 
-from bruce_description.rosenv import apply_ros_env_defaults
+from bruce_common.rosenv import apply_ros_env_defaults
 
 # key -> (x, y, yaw) directions, as teleop_twist_keyboard
 MOVE = {"i": (1, 0, 0), "o": (1, 0, -1), "j": (0, 0, 1), "l": (0, 0, -1), "u": (1, 0, 1), ",": (-1, 0, 0),
@@ -124,7 +124,8 @@ class Gamepad:
 
 
 def planner_limits(params_dir=None) -> Limits:
-    from bruce_description.params import load_node_params
+    from bruce_common.params import load_node_params
+
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 
     path = None if params_dir is None else f"{params_dir}/planner.yaml"
@@ -139,13 +140,13 @@ def main(argv=None) -> int:
     ap.add_argument("--gamepad", default=None, metavar="DEVICE", help="an evdev device, e.g. /dev/input/event5")
     args = ap.parse_args(argv)
     apply_ros_env_defaults()
-    from bruce_description import ros_runtime
+    from bruce_common import ros_runtime
 
     stop = ros_runtime.init([])
+    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
 
-    from bruce_description.ros_runtime import reliable_qos
     from bruce_msgs.srv import SetMode
 
     node = Node("bruce_teleop")

@@ -1,1 +1,1 @@
-"""BRUCE robot model (MJCF for MuJoCo and Pinocchio), joint order, frames, limits, shared parameter handling."""
+"""BRUCE robot model (MJCF for MuJoCo and Pinocchio), joint order, frames, limits, state and command contracts."""

@@ -8,7 +8,6 @@ one, whether it comes from the estimator core in the same process (the in-proces
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -130,41 +129,3 @@ def state_to_msg(s: RobotStateData, msg) -> None:
     msg.dcm.x, msg.dcm.y = float(s.dcm[0]), float(s.dcm[1])
     msg.dcm.z = float(s.com_height)
     msg.omega = float(s.omega)
-
-
-class GapMeter:
-    """The longest gap between successive events since the last ``take()`` [s], on a monotonic clock: a stall
-    detector for /diagnostics (a stream's rate hides a 60 ms hole; its longest gap does not)."""
-
-    def __init__(self, clock=None):
-        self.clock = clock or time.monotonic
-        self.last: float | None = None
-        self.max = 0.0
-
-    def tick(self) -> None:
-        now = self.clock()
-        if self.last is not None and now - self.last > self.max:
-            self.max = now - self.last
-        self.last = now
-
-    def take(self) -> float:
-        """The longest gap since the previous call (0 before two events), and start a new window."""
-        m, self.max = self.max, 0.0
-        return m
-
-
-class RateGate:
-    """Decimation on the robot's time: ``due(t)`` is true once per period, at the first time on or after each
-    multiple of the period (so decimated streams of several nodes share their stamps, e.g. at 10 ms)."""
-
-    TOLERANCE_S = 1e-6  # stamps this close to a multiple count as on it (nanosecond rounding)
-
-    def __init__(self, rate_hz: float):
-        self.period = 1.0 / rate_hz
-        self.next = -math.inf
-
-    def due(self, t: float) -> bool:
-        if t + self.TOLERANCE_S < self.next:
-            return False
-        self.next = (math.floor((t + self.TOLERANCE_S) / self.period) + 1) * self.period
-        return True

@@ -1,6 +1,6 @@
 """Parameters of the estimator node (declared by the node, loaded by in-process runners)."""
 
-from bruce_description.params import REALTIME_PARAMS, Param
+from bruce_common.params import REALTIME_PARAMS, Param
 
 NODE_NAME = "bruce_estimator"
 

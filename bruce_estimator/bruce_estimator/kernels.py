@@ -1,4 +1,4 @@
-"""The complementary filter's arithmetic, compiled with Numba (see bruce_description.fastmath): the
+"""The complementary filter's arithmetic, compiled with Numba (see bruce_common.fastmath): the
 attitude step, the base translation step and the CoM/DCM. bruce_estimator.core keeps the logic (start-up,
 contact debouncing and anchoring, which stance point is used) and Pinocchio's kinematics; these kernels
 are called once per sample with the state's arrays and update them in place."""
@@ -8,9 +8,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from bruce_common.fastmath import exp3
 from numba import njit
-
-from bruce_description.fastmath import exp3
 
 
 @njit(cache=True)

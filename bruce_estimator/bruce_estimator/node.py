@@ -14,11 +14,12 @@ import time
 from collections import deque
 
 import numpy as np
+from bruce_common.params import declare_and_load
+from bruce_common.timing import GapMeter, RateGate
 
-from bruce_description import cdr, ros_runtime
+from bruce_common import cdr, ros_runtime
 from bruce_description import model as desc
-from bruce_description.params import declare_and_load
-from bruce_description.state import GapMeter, RateGate, stamp_seconds, state_to_msg
+from bruce_description.state import stamp_seconds, state_to_msg
 
 from .config import ESTIMATOR_PARAMS, NODE_NAME
 from .core import ComplementaryEstimator, EstimatorSample
@@ -36,13 +37,13 @@ class EstimatorNode:
     def __init__(self, composed: bool = False):
         """``composed``: in bruce-control, where ``on_estimate`` takes every estimate, /robot_state is published
         at composed_state_rate_hz only (a stand-alone estimator publishes every estimate)."""
+        from bruce_common.ros_runtime import reliable_qos as _qos
         from builtin_interfaces.msg import Time
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
         from sensor_msgs.msg import Imu, JointState
 
-        from bruce_description.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import FootContacts, RobotState
 
         self.node = n = Node(NODE_NAME)
@@ -63,7 +64,7 @@ class EstimatorNode:
         self.pub_state = n.create_publisher(RobotState, "robot_state", _qos())
         self.pub_odom = n.create_publisher(Odometry, "odom", _qos(10))
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))
-        # raw subscriptions: the fields are read from the CDR bytes (bruce_description.cdr), not converted into
+        # raw subscriptions: the fields are read from the CDR bytes (bruce_common.cdr), not converted into
         # Python messages (saves 10-40 us a message); an unexpected layout falls back to rclpy's conversion
         # best-effort readers take the hardware's best-effort sensor streams (and a reliable writer's)
         sensor = _qos() if self.p["sensor_qos_reliable"] else ros_runtime.sensor_qos()

@@ -1,6 +1,6 @@
 """Parameters of the planner node (paper Table I and section IV)."""
 
-from bruce_description.params import REACH_ORDER, REACH_PARAMS, REALTIME_PARAMS, Ordered, Param, Schema
+from bruce_common.params import REACH_ORDER, REACH_PARAMS, REALTIME_PARAMS, Ordered, Param, Schema
 
 NODE_NAME = "bruce_planner"
 

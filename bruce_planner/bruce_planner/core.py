@@ -32,8 +32,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from .qp import SOLVED, make_backend
+from bruce_common.qp import SOLVED, make_backend
 
 LEFT, RIGHT = 0, 1  # stance side codes (FootstepPlan.STANCE_LEFT / STANCE_RIGHT)
 

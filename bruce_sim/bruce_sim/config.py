@@ -1,6 +1,6 @@
 """Parameters of the sim node (declared by the node, loaded by the in-process runner)."""
 
-from bruce_description.params import CONTROL_RATE, FIFO_PRIORITY, Param, realtime_params
+from bruce_common.params import CONTROL_RATE, FIFO_PRIORITY, Param, realtime_params
 
 NODE_NAME = "bruce_sim"
 TERRAINS = ("flat", "slats", "slope", "soft", "sliding")

@@ -27,13 +27,13 @@ import time
 from collections import deque
 
 import numpy as np
+from bruce_common.params import ParameterError, declare_and_load
+from bruce_common.ros_runtime import reliable_qos
+from bruce_common.rosenv import to_ros_time
 
-from bruce_description import cdr, ros_runtime
+from bruce_common import cdr, ros_runtime
 from bruce_description import model as desc
 from bruce_description.joint_command import CommandRejected, parse_command
-from bruce_description.params import ParameterError, declare_and_load
-from bruce_description.ros_runtime import reliable_qos
-from bruce_description.rosenv import to_ros_time
 
 from .config import NODE_NAME, SIM_PARAMS
 from .physics import SimPhysics
@@ -86,7 +86,7 @@ class SimNode:
         self.pub_gt = n.create_publisher(Odometry, "sim/ground_truth", reliable_qos())
         self.pub_com = n.create_publisher(PointStamped, "sim/com", reliable_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
-        # raw: the command's fields are read from its CDR bytes (bruce_description.cdr); a rejected command costs
+        # raw: the command's fields are read from its CDR bytes (bruce_common.cdr); a rejected command costs
         # no conversion into a Python message (a flood of bad ones must not starve the good ones)
         n.create_subscription(JointCommand, "joint_commands", self._on_command_raw, reliable_qos(), raw=True)
         self._cmd_reader = cdr.NamedArrays(5, with_u8=True)

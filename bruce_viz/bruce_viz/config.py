@@ -1,6 +1,6 @@
-"""Parameters of the viewing nodes (typed schemas, bruce_description.params) and the graph's topics."""
+"""Parameters of the viewing nodes (typed schemas, bruce_common.params) and the graph's topics."""
 
-from bruce_description.params import Param
+from bruce_common.params import Param
 
 STATE_PUBLISHER_NODE = "bruce_state_publisher"
 BRIDGE_NODE = "bruce_foxglove"

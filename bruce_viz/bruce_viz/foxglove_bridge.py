@@ -25,8 +25,9 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from bruce_description import ros_runtime
-from bruce_description.params import declare_and_load
+from bruce_common.params import declare_and_load
+
+from bruce_common import ros_runtime
 
 from .config import BRIDGE_NODE, BRIDGE_PARAMS, GRAPH_TOPICS, LATCHED_TOPICS
 from .polling import Poller, best_effort, latched
@@ -55,7 +56,7 @@ class Topic:
 
 def schema_for(type_name: str):
     """(message class, ros2msg schema text) of ``pkg/msg/Type``; raises if the type is not installed."""
-    from bruce_bringup.recorder import message_class, schema_text
+    from bruce_common.msgtypes import message_class, schema_text
 
     return message_class(type_name), schema_text(type_name)
 

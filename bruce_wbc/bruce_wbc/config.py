@@ -1,6 +1,6 @@
 """Parameters of the WBC node (paper Table II, section V)."""
 
-from bruce_description.params import (
+from bruce_common.params import (
     CONTROL_RATE,
     FIFO_PRIORITY,
     REACH_ORDER,

@@ -1,4 +1,4 @@
-"""The whole-body controller's arithmetic, compiled with Numba (see bruce_description.fastmath).
+"""The whole-body controller's arithmetic, compiled with Numba (see bruce_common.fastmath).
 
 One kernel per task block (writing its rows of the stacked task: Jacobian, drift dJ v, desired
 acceleration, weight), one that builds the QP of eq. (8) from the stack, one for the torques of
@@ -12,9 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from bruce_common.fastmath import log3, matmul, matvec, solve_spd, yaw_rotation
 from numba import njit
-
-from bruce_description.fastmath import log3, matmul, matvec, solve_spd, yaw_rotation
 
 
 @njit(cache=True)

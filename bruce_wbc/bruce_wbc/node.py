@@ -14,11 +14,12 @@ import time
 from collections import deque
 
 import numpy as np
+from bruce_common.params import declare_and_load
+from bruce_common.timing import GapMeter
 
+from bruce_common import ros_runtime
 from bruce_description import model as desc
-from bruce_description import ros_runtime
-from bruce_description.params import declare_and_load
-from bruce_description.state import GapMeter, RobotStateData, stamp_seconds, state_from_msg
+from bruce_description.state import RobotStateData, stamp_seconds, state_from_msg
 
 from . import modes
 from .config import NODE_NAME, WBC_PARAMS

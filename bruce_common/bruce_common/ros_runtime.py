@@ -190,7 +190,7 @@ def sensor_qos(depth: int = 10):
 
 def check_parameters(nodes: dict, argv=None) -> str | None:
     """The parameter files and -p overrides of this process checked against its nodes' schemas
-    (name -> schema; bruce_description.params.check_parameter_sources): the one-line error, or None."""
+    (name -> schema; bruce_common.params.check_parameter_sources): the one-line error, or None."""
     from .params import ParameterError, check_parameter_sources
 
     try:
