@@ -17,6 +17,7 @@ bruce_planner:
     max_overrun: 0.15  # no touchdown this long after the planned end -> fault [s]
     solver: "daqp"  # QP backend
     osqp_eps: 1.0e-06  # OSQP absolute and relative tolerance
+    debug_checks: false  # before every solve, compare the QP the fast path wrote with the one built block by block from eq. (5) (DcmStepQP.internal_checks): slow, for development
     max_vx: 0.5  # forward speed limit [m/s]
     max_vx_backward: 0.3  # backward speed limit [m/s]
     max_vy: 0.2  # lateral speed limit [m/s]

@@ -11,8 +11,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from bruce_common.params import load_node_params  # noqa: E402
 
+from bruce_common.params import load_node_params  # noqa: E402
 from bruce_planner.config import NODE_NAME, PLANNER_PARAMS  # noqa: E402
 from bruce_planner.lipm import LipmWalker  # noqa: E402
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from bruce_common.msgtypes import schema_text
 
+from bruce_common.msgtypes import schema_text
 from bruce_description import model as desc
 
 

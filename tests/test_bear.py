@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-from bruce_common.params import resolve
 
 from bruce_bear_driver import protocol as bp
 from bruce_bear_driver.bus_loop import BusLoop
@@ -27,6 +26,7 @@ from bruce_bear_driver.fake_bus import (
 )
 from bruce_bear_driver.sensor_board import ImuAverager, SensorFrameParser, SensorReader
 from bruce_bear_driver.transmission import Transmission
+from bruce_common.params import resolve
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
 

@@ -88,10 +88,10 @@ def test_driver_and_sensor_nodes_run_reject_bad_commands_and_damp_on_sigint(rclp
     this process) and a fake board: start-up, /joint_states from the bus, commands -> RUNNING, bad
     commands rejected and counted while the last valid one stays in force, and SIGINT: damping
     written (mode 3, torque on, zero goals, no latch), both exit 0 without an exception."""
-    from bruce_common.ros_runtime import reliable_qos, sensor_qos
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Imu, JointState
 
+    from bruce_common.ros_runtime import reliable_qos, sensor_qos
     from bruce_description import model as desc
     from bruce_msgs.msg import FootContacts, JointCommand
 
@@ -185,10 +185,10 @@ def test_driver_and_sensor_nodes_run_reject_bad_commands_and_damp_on_sigint(rclp
 def test_driver_and_sensor_nodes_on_the_fake_robot(rclpy_node, node_process, tmp_path):
     """The same nodes on bruce-fake-robot (the MuJoCo robot behind the fake chain, its own process):
     STANDBY -> RUNNING on a PD hold -> DAMPING when the commands stop."""
-    from bruce_common.ros_runtime import reliable_qos, sensor_qos
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Imu, JointState
 
+    from bruce_common.ros_runtime import reliable_qos, sensor_qos
     from bruce_description import model as desc
     from bruce_msgs.msg import FootContacts, JointCommand
 

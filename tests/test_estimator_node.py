@@ -12,9 +12,9 @@ pytestmark = pytest.mark.ros
 
 
 def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_process):
-    from bruce_common.ros_runtime import reliable_qos as _qos
     from diagnostic_msgs.msg import DiagnosticArray
 
+    from bruce_common.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import RobotState
 
     states, diags = [], []
@@ -45,8 +45,9 @@ def test_estimator_node_tracks_the_sim_and_flags_stale_inputs(rclpy_node, node_p
     assert all(d.message == "valid" for d in diags[n_diag:]), [d.message for d in diags[n_diag:]]
     assert all(s.valid for s in states[n:])
     # ...when it moves on without joint input, the estimate goes invalid within input_timeout_s of it.
-    from bruce_common.rosenv import to_ros_time
     from rosgraph_msgs.msg import Clock
+
+    from bruce_common.rosenv import to_ros_time
 
     clock = rclpy_node.create_publisher(Clock, "/clock", _qos(10))
     t_last = stamps[-1]

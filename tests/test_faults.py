@@ -44,7 +44,6 @@ def test_a_dead_planner_while_walking_ends_in_standing(ros_domain, tmp_path):
     later than plan_timeout_s). With capture steps until the DCM is inside the feet and the first plan's own
     timeout: 8 of 8 here. tests/test_controller.py has the phases that failed, in-process."""
     from bruce_common.params import load_node_params
-
     from bruce_planner.config import NODE_NAME as PLANNER
     from bruce_planner.config import PLANNER_PARAMS
     from bruce_wbc.config import NODE_NAME, WBC_PARAMS

@@ -49,8 +49,9 @@ def test_gamepad_axes_map_to_limited_commands():
 
 @pytest.mark.ros
 def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
-    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
+
+    from bruce_common.ros_runtime import reliable_qos
 
     got = []
     rclpy_node.create_subscription(Twist, "cmd_vel", lambda m: got.append((m.linear.x, m.angular.z)),
@@ -74,8 +75,9 @@ def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
 
 @pytest.mark.ros
 def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tmp_path):
-    from bruce_common.ros_runtime import reliable_qos
     from diagnostic_msgs.msg import DiagnosticArray
+
+    from bruce_common.ros_runtime import reliable_qos
 
     diag = {}
 

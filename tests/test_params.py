@@ -1,12 +1,12 @@
 """Parameter files validate; bad values fail with a message naming the key."""
 
 import pytest
-from bruce_common.params import Param, ParameterError, load_node_params, load_params_file, resolve
 
 from bruce_bear_driver.config import DRIVER_PARAMS, SENSOR_NODE_NAME, SENSOR_PARAMS
 from bruce_bear_driver.config import NODE_NAME as DRIVER_NODE
 from bruce_bringup.hold_node import HOLD_PARAMS
 from bruce_bringup.hold_node import NODE_NAME as HOLD_NODE
+from bruce_common.params import Param, ParameterError, load_node_params, load_params_file, resolve
 from bruce_estimator.config import ESTIMATOR_PARAMS
 from bruce_estimator.config import NODE_NAME as ESTIMATOR_NODE
 from bruce_planner.config import NODE_NAME as PLANNER_NODE
@@ -180,9 +180,10 @@ def test_an_empty_list_default_is_declared_with_its_element_type(ros_domain):
     """cpu_affinity defaults to [] (no pinning): declared from the bare default, rclpy took it for a byte array
     and refused every process's `cpu_affinity: [1]` from a file (the real-time settings could not be used)."""
     import rclpy
-    from bruce_common.params import REALTIME_PARAMS, declare_and_load
     from rclpy.context import Context
     from rclpy.parameter import Parameter
+
+    from bruce_common.params import REALTIME_PARAMS, declare_and_load
 
     ctx = Context()
     rclpy.init(context=ctx)

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from bruce_common.params import load_node_params
 
+from bruce_common.params import load_node_params
 from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 from bruce_planner.core import (
     LEFT,
@@ -242,3 +242,54 @@ def test_solver_failure_keeps_the_previous_plan_and_is_counted(monkeypatch):
     assert planner.qp_failures == 1
     np.testing.assert_array_equal(bad.footholds, kept)
     assert np.all(np.isfinite(bad.footholds)) and math.isfinite(bad.duration)
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+@pytest.mark.parametrize("stance", [LEFT, RIGHT])
+def test_fast_flat_index_writes_equal_the_qp_built_block_by_block(cmd, stance):
+    """update_and_solve writes eq. (5) through precomputed flat indices; build_dense writes it block by block
+    from the equations. They must agree for any state (here: random DCMs, stances, headings, phases)."""
+    qp = DcmStepQP(params())
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = StepQPInput(rng.normal(0.0, 0.1, 2), rng.normal(0.0, 0.3, 2), float(rng.uniform(0.0, 0.15)),
+                        OMEGA * float(rng.uniform(0.9, 1.1)), stance, float(rng.uniform(-3.0, 3.0)), np.array(cmd))
+        qp.update_and_solve(q)
+        qp.internal_checks(q)  # raises, naming the block and the column, if one number differs
+
+
+def test_internal_checks_name_the_block_of_a_wrong_entry_and_debug_mode_runs_them():
+    qp = DcmStepQP(params())
+    q, _feet, _offsets = nominal_state(qp.p, (0.3, 0.0, 0.0))
+    qp.update_and_solve(q)
+    qp.A[2 * qp.N + 2, qp.ip(2)] += 0.5  # (5d), step 2, the x row, column p2x
+    with pytest.raises(AssertionError, match=r"A\[5d reach k=2 row 0, p2x\]"):
+        qp.internal_checks(q)
+    debug = DcmStepQP(params(debug_checks=True))
+    calls = []
+    debug.internal_checks = lambda q_: calls.append(q_)
+    debug.update_and_solve(q)
+    assert calls == [q]
+
+
+def test_annotated_constraint_matrix_reads_as_eq_5():
+    """The printed layout of A: (5b) couples p_1, b_1 and eta; (5c) p_k + b_k - p_(k-1) - E b_(k-1); (5d) R^T blocks;
+    (5e) eta alone. Heading 0, so R = I and the reachability rows are plain differences."""
+    qp = DcmStepQP(params())
+    q, _feet, _offsets = nominal_state(qp.p, (0.3, 0.0, 0.0), heading=0.0)
+    qp.update_and_solve(q)
+    text = qp.annotated()
+    cols = qp.column_names()
+    assert cols[:4] == ["p1x", "p1y", "b1x", "b1y"] and cols[-1] == "eta" and len(cols) == qp.n
+    rows = {line[:22].strip(): line[22:].split() for line in text.splitlines()[1:]}
+    e = math.exp(OMEGA * qp.p["t_nom"])
+
+    def entries(label):
+        return {c: float(v) for c, v in zip(cols, rows[label]) if v != "."}
+
+    assert set(entries("5b dynamics k=1 x")) == {"p1x", "b1x", "eta"}
+    assert entries("5c dynamics k=2 y") == pytest.approx({"p2y": 1.0, "b2y": 1.0, "p1y": -1.0, "b1y": -e}, rel=1e-2)
+    assert entries("5d reach k=1 x") == {"p1x": 1.0}
+    assert entries("5d reach k=3 y") == {"p3y": 1.0, "p2y": -1.0}
+    assert entries("5e timing") == {"eta": 1.0}
+    assert len(rows) == qp.m

@@ -13,10 +13,10 @@ pytestmark = pytest.mark.ros
 
 
 def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_node, node_process):
-    from bruce_common.ros_runtime import reliable_qos as _qos
     from geometry_msgs.msg import Twist
     from rclpy.time import Time
 
+    from bruce_common.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
 
     node = rclpy_node
@@ -68,7 +68,6 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     # newest state, so a state that a busy machine delivers late may be skipped: then its pair's second one is due)
     planned = [p.header.stamp.sec * 1_000_000_000 + p.header.stamp.nanosec for p in plans]
     from bruce_common.params import load_node_params
-
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 
     period_ns = 1e9 / load_node_params(NODE_NAME, PLANNER_PARAMS, PARAMS / "planner.yaml")["replan_rate_hz"]

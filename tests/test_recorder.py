@@ -116,8 +116,9 @@ def test_records_1khz_for_10_s_without_loss_and_rosbags_reads_it(ros_domain, tmp
 
 
 def test_play_republishes_a_recorded_bag(rclpy_node, tmp_path):
-    from bruce_common.ros_runtime import reliable_qos
     from sensor_msgs.msg import JointState
+
+    from bruce_common.ros_runtime import reliable_qos
 
     bag = tmp_path / "small"
     rec = _start_counting_recorder(bag, "/joint_states")

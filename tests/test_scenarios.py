@@ -123,9 +123,8 @@ def test_graph_stand_walk_stand_damp_on_command(ros_domain, tmp_path):
 @pytest.mark.slow
 def test_velocity_calibration_in_the_params_is_current():
     """`bruce calibrate` re-measured: the calibration in params/planner.yaml is within 15 %."""
-    from bruce_common.params import load_node_params
-
     from bruce_bringup.calibrate import measure
+    from bruce_common.params import load_node_params
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)

@@ -17,11 +17,11 @@ class Probe:
     """Subscribes to the sim's outputs and can act as its controller."""
 
     def __init__(self, node):
-        from bruce_common.ros_runtime import reliable_qos as _qos
         from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
 
+        from bruce_common.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import FootContacts, JointCommand
 
         self.node = node
@@ -182,8 +182,9 @@ def test_main_job_tour_with_pushes_on_the_full_graph(ros_domain, tmp_path):
 
 
 def _stand_for_10_s(rclpy_node, node_process, mode):
-    from bruce_common.ros_runtime import reliable_qos as _qos
     from nav_msgs.msg import Odometry
+
+    from bruce_common.ros_runtime import reliable_qos as _qos
 
     truth = []
     rclpy_node.create_subscription(Odometry, "sim/ground_truth", truth.append, _qos())

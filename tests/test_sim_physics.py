@@ -5,8 +5,8 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from bruce_common.params import ParameterError, load_node_params
 
+from bruce_common.params import ParameterError, load_node_params
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand, joint_torque
 from bruce_description.model import N_JOINTS
 from bruce_sim.config import NODE_NAME, SIM_PARAMS, TERRAINS

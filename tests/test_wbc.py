@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from bruce_common.params import load_node_params
 
+from bruce_common.params import load_node_params
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_estimator.config import ESTIMATOR_PARAMS

@@ -3,8 +3,8 @@
 import math
 
 import pytest
-from bruce_common.params import load_node_params
 
+from bruce_common.params import load_node_params
 from bruce_wbc.config import NODE_NAME, WBC_PARAMS
 from bruce_wbc.modes import DAMPING, FALLEN, FAULT, IDLE, STANDING, WALKING, Inputs, ModeMachine
 

@@ -3,6 +3,7 @@
 import time
 
 import pytest
+
 from bruce_common.ros_runtime import reliable_qos
 
 from .conftest import PARAMS, spin_until
@@ -11,9 +12,9 @@ pytestmark = pytest.mark.ros
 
 
 def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_process):
-    from bruce_common.ros_runtime import reliable_qos
     from nav_msgs.msg import Odometry
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
 

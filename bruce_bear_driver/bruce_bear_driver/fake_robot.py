@@ -25,8 +25,8 @@ import tty
 from pathlib import Path
 
 import numpy as np
-from bruce_common.params import load_node_params
 
+from bruce_common.params import load_node_params
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 
 from .fake_bus import FORCE_GAIN_UNITS, FakeBearChain, Faults, PtyServer, sensor_frame

@@ -17,11 +17,11 @@ import threading
 import time
 
 import numpy as np
+
+from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
 from bruce_common.ros_runtime import reliable_qos
 from bruce_common.rosenv import from_ros_time
-
-from bruce_common import ros_runtime
 from bruce_description import model as desc
 from bruce_description.joint_command import CommandRejected, parse_command
 

@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import time
 
+from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
 from bruce_common.ros_runtime import reliable_qos
-
-from bruce_common import ros_runtime
 
 from .config import SENSOR_NODE_NAME, SENSOR_PARAMS
 from .sensor_board import SensorReader

@@ -85,7 +85,6 @@ def video_from_bag(bag: Path, out: Path, fps: float = 20.0, terrain_params: dict
     bag = Path(bag)
     path = bag if bag.suffix == ".mcap" else sorted(bag.glob("*.mcap"))[0]
     from bruce_common.params import load_node_params
-
     from bruce_sim.config import NODE_NAME as SIM
     from bruce_sim.config import SIM_PARAMS
     from bruce_sim.terrain import build_scene

@@ -12,10 +12,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from bruce_common.params import default_params_dir
-
 from bruce_bear_driver.driver import READ_REGS, WRITE_REGS
 from bruce_bear_driver.protocol import bulk_packet, status_packet, wire_time_s
+from bruce_common.params import default_params_dir
 
 
 def _cpu_s(pid: int) -> float:

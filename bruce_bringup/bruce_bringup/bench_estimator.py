@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from bruce_common.params import load_node_params
 
 from .bench_sim import percentiles

@@ -33,12 +33,12 @@ def _cpu_seconds(pid: int) -> float:
 
 def _measure(lockstep: bool, rate: float, seconds: float, params_dir, log_dir: Path) -> dict:
     import rclpy
-    from bruce_common.ros_runtime import reliable_qos
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist, Vector3
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import ApplyPush, SetMode
 

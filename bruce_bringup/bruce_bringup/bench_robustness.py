@@ -97,7 +97,6 @@ def push_cell(direction_deg: float, phase: float, iters: int, hi: float = IMPULS
 
 def com_height() -> float:
     from bruce_common.params import load_node_params
-
     from bruce_wbc.config import NODE_NAME as WBC
     from bruce_wbc.config import WBC_PARAMS
 
@@ -106,7 +105,6 @@ def com_height() -> float:
 
 def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> float:
     from bruce_common.params import load_node_params
-
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
     from bruce_planner.lipm import max_recoverable_impulse
 

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from bruce_common.params import load_node_params
 
 from .hold_node import hold_command

@@ -41,11 +41,11 @@ class Graph:
 
     def __init__(self, lockstep: bool = True, compose: bool = True, log_dir: Path | None = None, **opts):
         import rclpy
-        from bruce_common.ros_runtime import reliable_qos
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
 
+        from bruce_common.ros_runtime import reliable_qos
         from bruce_msgs.msg import ControllerStatus
 
         from .graph import GraphOptions, graph_specs
@@ -140,9 +140,9 @@ class Graph:
 def future_stamped_command(log_dir=None) -> Outcome:
     out = Outcome("a /joint_commands stamped 1000 s ahead (lockstep)",
                   "rejected and counted; lockstep keeps waiting for each tick's command")
-    from bruce_common.ros_runtime import reliable_qos
     from builtin_interfaces.msg import Time
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_description import model as desc
     from bruce_msgs.msg import JointCommand
 
@@ -261,8 +261,9 @@ def invalid_command_flood(seconds: float = 3.0, log_dir=None) -> Outcome:
 def extreme_cmd_vel(log_dir=None) -> Outcome:
     out = Outcome("/cmd_vel of 100 m/s while walking (lockstep)",
                   "clamped to the speed limit and reported on /diagnostics; the step-by-step filter ramps it")
-    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
+
+    from bruce_common.ros_runtime import reliable_qos
 
     g = Graph(log_dir=log_dir)
     try:
@@ -297,8 +298,9 @@ def planner_dies(log_dir=None) -> Outcome:
         assert g.standing(), "never stood"
         g.request(modes.WALKING)
         assert g.spin(20.0, lambda: g.mode() == modes.WALKING), f"never walked: {g.status.reason if g.status else '?'}"
-        from bruce_common.ros_runtime import reliable_qos
         from geometry_msgs.msg import Twist
+
+        from bruce_common.ros_runtime import reliable_qos
 
         pub = g.node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
         cmd = Twist()

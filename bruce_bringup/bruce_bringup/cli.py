@@ -105,10 +105,10 @@ def cmd_demo(args) -> int:
 def cmd_walk_demo(args) -> int:
     """Stand, walk forward at --vx, stop and stand again, on the full graph; then a summary."""
     import rclpy
-    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
 

@@ -22,9 +22,8 @@ from __future__ import annotations
 
 import sys
 
-from bruce_common.params import ParameterError
-
 from bruce_common import ros_runtime
+from bruce_common.params import ParameterError
 
 NAME = "bruce_control"
 

@@ -39,11 +39,11 @@ def drive(specs, stand_s: float = 10.0, walk_s: float = 20.0, cmd=(0.2, 0.0, 0.0
           wall_timeout_s: float = 180.0, progress=None) -> DriveResult:
     """Run the graph ``specs`` (bruce_bringup.graph.graph_specs) under the scripted user."""
     import rclpy
-    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
 

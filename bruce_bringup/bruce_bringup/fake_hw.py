@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from bruce_common.params import load_node_params
 
 from bruce_bear_driver.config import DRIVER_PARAMS
 from bruce_bear_driver.config import NODE_NAME as DRIVER
@@ -19,6 +18,7 @@ from bruce_bear_driver.fake_bus import Faults
 from bruce_bear_driver.fake_robot import FakeRobot
 from bruce_bear_driver.protocol import BearBus
 from bruce_bear_driver.sensor_board import SensorFrameParser
+from bruce_common.params import load_node_params
 from bruce_description import model as desc
 
 

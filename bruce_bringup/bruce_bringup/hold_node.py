@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import sys
 
-from bruce_common.params import Param, ParameterError, declare_and_load
-
 from bruce_common import ros_runtime
+from bruce_common.params import Param, ParameterError, declare_and_load
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DIRECT_FORCE
 
@@ -32,8 +31,8 @@ def hold_command(params_dir=None, robot=None):
     from pathlib import Path
 
     import numpy as np
-    from bruce_common.params import load_node_params
 
+    from bruce_common.params import load_node_params
     from bruce_description.joint_command import ActuatorCommand
 
     p = load_node_params(NODE_NAME, HOLD_PARAMS, Path(params_dir) / "hold.yaml" if params_dir else None)
@@ -45,10 +44,10 @@ def hold_command(params_dir=None, robot=None):
 
 def main(argv=None) -> int:
     import rclpy
-    from bruce_common.ros_runtime import reliable_qos as _qos
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from bruce_common.ros_runtime import reliable_qos as _qos
     from bruce_msgs.msg import JointCommand
 
     argv = sys.argv if argv is None else argv

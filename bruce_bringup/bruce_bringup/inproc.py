@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
 from bruce_common.params import load_node_params
 from bruce_common.qp import SOLVED
-
 from bruce_description import model as desc
 from bruce_wbc import modes
 

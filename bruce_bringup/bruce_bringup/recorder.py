@@ -28,11 +28,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bruce_common.msgtypes import message_class, schema_text, type_hash
-from bruce_common.rosenv import apply_ros_env_defaults
 from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
+
+from bruce_common.msgtypes import message_class, schema_text, type_hash
+from bruce_common.rosenv import apply_ros_env_defaults
 
 CHUNK_PERIOD_S = 0.25  # a chunk is closed and on disk at least this often: the most a SIGKILL loses
 CHUNK_SIZE = 1 << 20  # ... or once it holds this many bytes
@@ -582,9 +583,8 @@ def play_main(argv=None) -> int:
                     "topic (discovery) before the first message [s]")
     args = ap.parse_args(argv)
     apply_ros_env_defaults()
-    from bruce_common.ros_runtime import reliable_qos
-
     from bruce_common import ros_runtime
+    from bruce_common.ros_runtime import reliable_qos
 
     stop = ros_runtime.init([])
     from rclpy.node import Node

@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from bruce_common.qp import SOLVED
 
+from bruce_common.qp import SOLVED
 from bruce_wbc.modes import DAMPING as MODE_DAMPING
 from bruce_wbc.modes import STANDING as MODE_STANDING
 from bruce_wbc.modes import WALKING as MODE_WALKING
@@ -195,11 +195,11 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
               wall_timeout: float = 900.0, record: Path | None = None) -> Series:
     """The four nodes as processes over DDS (sim in lockstep), driven by a scenario node here."""
     import rclpy
-    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Point, PointStamped, Twist, Vector3
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_description import model as desc
     from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
     from bruce_msgs.srv import ApplyPush, SetMode, StepSim

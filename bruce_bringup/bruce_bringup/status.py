@@ -7,7 +7,6 @@ import argparse
 import time
 
 from bruce_common.rosenv import apply_ros_env_defaults
-
 from bruce_wbc import modes
 
 from .monitor import TopicMonitor

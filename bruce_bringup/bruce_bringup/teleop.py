@@ -125,7 +125,6 @@ class Gamepad:
 
 def planner_limits(params_dir=None) -> Limits:
     from bruce_common.params import load_node_params
-
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 
     path = None if params_dir is None else f"{params_dir}/planner.yaml"
@@ -143,10 +142,10 @@ def main(argv=None) -> int:
     from bruce_common import ros_runtime
 
     stop = ros_runtime.init([])
-    from bruce_common.ros_runtime import reliable_qos
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
 
+    from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.srv import SetMode
 
     node = Node("bruce_teleop")

@@ -8,8 +8,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from bruce_common.fastmath import exp3
 from numba import njit
+
+from bruce_common.fastmath import exp3
 
 
 @njit(cache=True)

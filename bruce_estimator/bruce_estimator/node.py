@@ -14,10 +14,10 @@ import time
 from collections import deque
 
 import numpy as np
-from bruce_common.params import declare_and_load
-from bruce_common.timing import GapMeter, RateGate
 
 from bruce_common import cdr, ros_runtime
+from bruce_common.params import declare_and_load
+from bruce_common.timing import GapMeter, RateGate
 from bruce_description import model as desc
 from bruce_description.state import stamp_seconds, state_to_msg
 
@@ -37,13 +37,13 @@ class EstimatorNode:
     def __init__(self, composed: bool = False):
         """``composed``: in bruce-control, where ``on_estimate`` takes every estimate, /robot_state is published
         at composed_state_rate_hz only (a stand-alone estimator publishes every estimate)."""
-        from bruce_common.ros_runtime import reliable_qos as _qos
         from builtin_interfaces.msg import Time
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
         from sensor_msgs.msg import Imu, JointState
 
+        from bruce_common.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import FootContacts, RobotState
 
         self.node = n = Node(NODE_NAME)

@@ -27,6 +27,8 @@ PLANNER_PARAMS = Schema((
           max=5.0),
     Param("solver", "str", "daqp", "QP backend", choices=("daqp", "osqp")),
     Param("osqp_eps", "float", 1e-6, "OSQP absolute and relative tolerance", min=1e-10, max=1e-1),
+    Param("debug_checks", "bool", False, "before every solve, compare the QP the fast path wrote with the one built "
+          "block by block from eq. (5) (DcmStepQP.internal_checks): slow, for development"),
     Param("max_vx", "float", 0.5, "forward speed limit [m/s]", min=0.0, max=2.0),
     Param("max_vx_backward", "float", 0.3, "backward speed limit [m/s]", min=0.0, max=2.0),
     Param("max_vy", "float", 0.2, "lateral speed limit [m/s]", min=0.0, max=2.0),

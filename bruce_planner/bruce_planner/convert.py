@@ -5,8 +5,8 @@ object). The planner node publishes with ``plan_to_msg``; the WBC node rebuilds 
 from __future__ import annotations
 
 import numpy as np
-from bruce_common.rosenv import to_ros_time
 
+from bruce_common.rosenv import to_ros_time
 from bruce_description.state import stamp_seconds
 
 from .core import LEFT, RIGHT, Plan

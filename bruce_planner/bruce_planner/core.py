@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from bruce_common.qp import SOLVED, make_backend
 
 LEFT, RIGHT = 0, 1  # stance side codes (FootstepPlan.STANCE_LEFT / STANCE_RIGHT)
@@ -233,6 +234,8 @@ class DcmStepQP:
         lo[self._reach] = lo_r
         hi[self._reach] = hi_r
         lo[4 * N], hi[4 * N] = math.exp(w * p["t_min"]), math.exp(w * p["t_max"])
+        if p["debug_checks"]:
+            self.internal_checks(q)
         res = self.backend.solve(self.H, self.f, A, lo, hi, h_changed=False)  # H is constant
         x = res.x
         ok = res.status == SOLVED and x is not None and bool(np.all(np.isfinite(x)))
@@ -243,6 +246,96 @@ class DcmStepQP:
         duration = math.log(eta) / w if eta > 0 else math.nan
         xs = x[:4 * N].reshape(N, 4)
         return StepQPOutput(xs[:, 0:2], xs[:, 2:4], duration, eta, SOLVED, res.solve_time_us, x)
+
+    # --- the layout by name: what the flat-index writes above must equal --------------------------------------
+    def column_names(self) -> list[str]:
+        """x = [p_1, b_1, ..., p_N, b_N, eta]."""
+        return [f"{v}{k}{a}" for k in range(1, self.N + 1) for v in ("p", "b") for a in "xy"] + ["eta"]
+
+    def row_blocks(self) -> dict[str, slice]:
+        """The constraint rows by name: (5b) for step 1, (5c) for steps 2..N, (5d) per step, (5e)."""
+        N = self.N
+        rows = {"5b dynamics k=1": slice(0, 2)}
+        rows.update({f"5c dynamics k={k}": slice(2 * (k - 1), 2 * k) for k in range(2, N + 1)})
+        rows.update({f"5d reach k={k}": slice(2 * N + 2 * (k - 1), 2 * N + 2 * k) for k in range(1, N + 1)})
+        rows["5e timing"] = slice(4 * N, 4 * N + 1)
+        return rows
+
+    def build_dense(self, q: StepQPInput) -> tuple:
+        """(A, lo, hi, f) of eq. (5) for ``q`` written block by block from the equations in the module docstring:
+        slow and readable. ``update_and_solve`` writes the same numbers through flat indices (fast);
+        ``internal_checks`` compares the two."""
+        p, N = self.p, self.N
+        A, lo, hi, f = np.zeros((self.m, self.n)), np.zeros(self.m), np.zeros(self.m), np.zeros(self.n)
+        rows, I2 = self.row_blocks(), np.eye(2)
+        w, t_nom = q.omega, p["t_nom"]
+        e_nom = math.exp(w * t_nom)
+        P = {k: slice(self.ip(k), self.ip(k) + 2) for k in range(1, N + 1)}
+        B = {k: slice(self.ib(k), self.ib(k) + 2) for k in range(1, N + 1)}
+        p0, xi = np.asarray(q.p0, dtype=float), np.asarray(q.xi, dtype=float)
+        vx, vy, wz = (float(c) for c in q.cmd)
+        left = q.stance == RIGHT  # the first step is taken with the foot that is not the stance foot
+        wl, wb = self.wl, self.wb
+        for k in range(1, N + 1):
+            R = rot2(q.heading + k * wz * t_nom)
+            l_nom, b_nom = nominal_pattern(vx, vy, w, t_nom, p["step_width"], left, wz)
+            if k == 1:  # (5b): p_1 + b_1 - (xi - p_0) e^(-omega t_0) eta = p_0
+                r = rows["5b dynamics k=1"]
+                A[r, P[1]], A[r, B[1]] = I2, I2
+                A[r, self.ieta] = -(xi - p0) * math.exp(-w * q.t0)
+                lo[r] = hi[r] = p0
+            else:  # (5c): p_k + b_k - p_(k-1) - e^(omega T_nom) b_(k-1) = 0
+                r = rows[f"5c dynamics k={k}"]
+                A[r, P[k]], A[r, B[k]], A[r, P[k - 1]], A[r, B[k - 1]] = I2, I2, -I2, -e_nom * I2
+            r = rows[f"5d reach k={k}"]  # (5d): l_min <= R_k^T (p_k - p_(k-1)) <= l_max, p_0 a constant
+            box_lo, box_hi = self.step_box(left)
+            A[r, P[k]] = R.T
+            if k == 1:
+                lo[r], hi[r] = box_lo + R.T @ p0, box_hi + R.T @ p0
+            else:
+                A[r, P[k - 1]] = -R.T
+                lo[r], hi[r] = box_lo, box_hi
+            # cost: ||b_k - R b_nom||^2_Wb + ||p_k - p_(k-1) - R l_nom||^2_Wl (Wl, Wb diagonal in the world frame)
+            f[B[k]] += -2 * wb * (R @ b_nom)
+            f[P[k]] += -2 * wl * (R @ l_nom + (p0 if k == 1 else 0.0))
+            if k >= 2:
+                f[P[k - 1]] += 2 * wl * (R @ l_nom)
+            left = not left
+        r = rows["5e timing"]  # (5e): e^(omega T_min) <= eta <= e^(omega T_max)
+        A[r, self.ieta] = 1.0
+        lo[r], hi[r] = math.exp(w * p["t_min"]), math.exp(w * p["t_max"])
+        f[self.ieta] = -2 * p["w_eta"] * e_nom
+        return A, lo, hi, f
+
+    def internal_checks(self, q: StepQPInput, tol: float = 1e-9) -> None:
+        """The problem the fast path wrote for ``q`` equals ``build_dense(q)`` (run before every solve with the
+        ``debug_checks`` parameter; always in the tests). Raises AssertionError naming the block and column."""
+        A, lo, hi, f = self.build_dense(q)
+        cols = self.column_names()
+        for name, r in self.row_blocks().items():
+            bad = np.argwhere(np.abs(self.A[r] - A[r]) > tol)
+            if len(bad):
+                i, j = bad[0]
+                raise AssertionError(f"A[{name} row {i}, {cols[j]}] = {self.A[r][i, j]!r}, expected {A[r][i, j]!r}")
+            for vec, ref, label in ((self.lo, lo, "lo"), (self.hi, hi, "hi")):
+                if np.any(np.abs(vec[r] - ref[r]) > tol):
+                    raise AssertionError(f"{label}[{name}] = {vec[r]}, expected {ref[r]}")
+        bad = np.flatnonzero(np.abs(self.f - f) > tol)
+        if len(bad):
+            raise AssertionError(f"f[{cols[bad[0]]}] = {self.f[bad[0]]!r}, expected {f[bad[0]]!r}")
+
+    def annotated(self, A: np.ndarray | None = None) -> str:
+        """The constraint matrix as a table with the row blocks and columns by name (zeros as '.'), for review."""
+        A = self.A if A is None else A
+        cols = self.column_names()
+        width = 9
+        lines = [" " * 22 + "".join(f"{c:>{width}}" for c in cols)]
+        for name, r in self.row_blocks().items():
+            for i in range(r.start, r.stop):
+                cells = "".join(f"{'.':>{width}}" if v == 0 else f"{v:>{width}.3g}" for v in A[i])
+                label = f"{name} {'xy'[i - r.start]}" if r.stop - r.start > 1 else name
+                lines.append(f"{label:<22}{cells}")
+        return "\n".join(lines)
 
     def step_box(self, step_is_left: bool):
         """(l_min, l_max) in the step frame; lateral bounds keep the legs from crossing."""

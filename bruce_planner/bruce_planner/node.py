@@ -10,10 +10,9 @@ make a standing robot walk. An invalid RobotState means no new plan; the planner
 
 from __future__ import annotations
 
+from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
 from bruce_common.timing import RateGate
-
-from bruce_common import ros_runtime
 from bruce_description.state import RobotStateData, state_from_msg
 
 from .config import NODE_NAME, PLANNER_PARAMS
@@ -29,10 +28,10 @@ class PlannerNode:
         """``state_topic=False``: the state and the controller's mode come from ``plan_on``, called by the
         estimator node in the same process (bruce_bringup.control_container), instead of /robot_state and
         /controller_status."""
-        from bruce_common.ros_runtime import reliable_qos as _qos
         from geometry_msgs.msg import Point, Twist, Vector3
         from rclpy.node import Node
 
+        from bruce_common.ros_runtime import reliable_qos as _qos
         from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
         from bruce_msgs.srv import SetMode
 

@@ -27,11 +27,11 @@ import time
 from collections import deque
 
 import numpy as np
+
+from bruce_common import cdr, ros_runtime
 from bruce_common.params import ParameterError, declare_and_load
 from bruce_common.ros_runtime import reliable_qos
 from bruce_common.rosenv import to_ros_time
-
-from bruce_common import cdr, ros_runtime
 from bruce_description import model as desc
 from bruce_description.joint_command import CommandRejected, parse_command
 

@@ -25,9 +25,8 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from bruce_common.params import declare_and_load
-
 from bruce_common import ros_runtime
+from bruce_common.params import declare_and_load
 
 from .config import BRIDGE_NODE, BRIDGE_PARAMS, GRAPH_TOPICS, LATCHED_TOPICS
 from .polling import Poller, best_effort, latched

@@ -23,9 +23,9 @@ import math
 import time
 
 import numpy as np
-from bruce_common.params import declare_and_load
 
 from bruce_common import ros_runtime
+from bruce_common.params import declare_and_load
 
 from .config import STATE_PUBLISHER_NODE, STATE_PUBLISHER_PARAMS
 from .markers import plan_markers

@@ -24,8 +24,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from bruce_common.qp import SOLVED
 
+from bruce_common.qp import SOLVED
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from bruce_common.qp import SOLVED, make_backend
 
+from bruce_common.qp import SOLVED, make_backend
 from bruce_description import model as desc
 from bruce_description.state import matrix_to_quat_wxyz
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from bruce_common.fastmath import log3, matmul, matvec, solve_spd, yaw_rotation
 from numba import njit
+
+from bruce_common.fastmath import log3, matmul, matvec, solve_spd, yaw_rotation
 
 
 @njit(cache=True)

@@ -14,10 +14,10 @@ import time
 from collections import deque
 
 import numpy as np
-from bruce_common.params import declare_and_load
-from bruce_common.timing import GapMeter
 
 from bruce_common import ros_runtime
+from bruce_common.params import declare_and_load
+from bruce_common.timing import GapMeter
 from bruce_description import model as desc
 from bruce_description.state import RobotStateData, stamp_seconds, state_from_msg
 
