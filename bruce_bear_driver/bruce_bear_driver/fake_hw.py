@@ -11,15 +11,16 @@ import os
 
 import numpy as np
 
-from bruce_bear_driver.config import DRIVER_PARAMS
-from bruce_bear_driver.config import NODE_NAME as DRIVER
-from bruce_bear_driver.driver import BearDriver
-from bruce_bear_driver.fake_bus import Faults
-from bruce_bear_driver.fake_robot import FakeRobot
-from bruce_bear_driver.protocol import BearBus
-from bruce_bear_driver.sensor_board import SensorFrameParser
 from bruce_common.params import load_node_params
 from bruce_description import model as desc
+
+from .config import DRIVER_PARAMS
+from .config import NODE_NAME as DRIVER
+from .driver import BearDriver
+from .fake_bus import Faults
+from .fake_robot import FakeRobot
+from .protocol import BearBus
+from .sensor_board import SensorFrameParser
 
 
 class HardwareLoop:
