@@ -89,6 +89,61 @@ def test_task_jacobians_and_drifts_match_finite_differences():
                                    err_msg=name)
 
 
+def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently():
+    """Each task block's a_des against its law (Table II, eqs. 9, 12, 13, 14) written here from Pinocchio's own
+    quantities (pin.log3, frame velocities, ccrba), not from the controller's kernels: every task of the registry
+    is checked, with every gain made distinct so a swapped axis or gain shows."""
+    from bruce_wbc.core import TASKS
+
+    over = {k: list(v) for k, v in {
+        "lin_kp": (3.0, 4.0, 50.0), "lin_kd": (5.0, 6.0, 7.0), "ang_kd": (8.0, 9.0, 1.5),
+        "torso_kp": (400.0, 300.0, 200.0), "torso_kd": (21.0, 22.0, 23.0),
+        "swing_kp": (110.0, 120.0, 130.0), "swing_kd": (11.0, 12.0, 13.0),
+        "swing_ori_w": (0.5, 1.0, 1.0), "swing_ori_kp": (40.0, 50.0, 60.0), "swing_ori_kd": (4.0, 5.0, 6.0)}.items()}
+    p = params(**over)
+    wbc = WholeBodyController(p)
+    wbc.set_state(*random_state(4))
+    rng = np.random.default_rng(5)
+    c_ref, v_ref, a_ff = wbc.com + rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3), rng.normal(0, 0.5, 3)
+    torso_ref = pin.rpy.rpyToMatrix(0.05, -0.04, 0.3)
+    sw_p, sw_v, sw_a = rng.normal(0, 0.05, 3) + wbc.pos_ankle["r"], rng.normal(0, 0.2, 3), rng.normal(0, 1.0, 3)
+    yaw = 0.25
+    ref = WbcReference(c_ref, v_ref, torso_ref, {"l": True, "r": False}, {"r": (sw_p, sw_v, sw_a)}, {"r": yaw},
+                       a_ff)
+    got = {name: a for name, _J, _d, a, _w in wbc.tasks(ref)}
+    m, d, q, v = wbc.model, wbc.model.createData(), wbc.q, wbc.v
+    pin.forwardKinematics(m, d, q, v)
+    pin.updateFramePlacements(m, d)
+    pin.ccrba(m, d, q, v)
+    c, vc = pin.centerOfMass(m, d, q, v), d.vcom[0].copy()
+    g = {k: np.asarray(p[k]) for k in over}
+    mass = pin.computeTotalMass(m)
+
+    def frame_vel(fid):
+        return pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    R_base, R_ankle = d.oMf[wbc.base_id].rotation, d.oMf[wbc.ankle_ids["r"]].rotation
+    H = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
+    target = H @ wbc.robot_foot_offset
+    expected = {
+        "linear_momentum": mass * (a_ff + g["lin_kp"] * (c_ref - c) + g["lin_kd"] * (v_ref - vc)),
+        "angular_momentum": -g["ang_kd"] * d.hg.angular,
+        "torso_orientation": g["torso_kp"] * (R_base @ pin.log3(R_base.T @ torso_ref))
+        - g["torso_kd"] * frame_vel(wbc.base_id).angular,
+        "swing_position_r": sw_a + g["swing_kp"] * (sw_p - d.oMf[wbc.ankle_ids["r"]].translation)
+        + g["swing_kd"] * (sw_v - frame_vel(wbc.ankle_ids["r"]).linear),
+        "swing_orientation_r": g["swing_ori_kp"] * (H.T @ R_ankle @ pin.log3(R_ankle.T @ target))
+        - g["swing_ori_kd"] * (H.T @ frame_vel(wbc.ankle_ids["r"]).angular),
+        "contact_0": np.zeros(3), "contact_1": np.zeros(3),  # the left (stance) foot's toe and heel: held still
+    }
+    registry = {t.name for t in TASKS}
+    assert {n if not n.startswith(("swing", "contact")) else n.rsplit("_", 1)[0].replace("contact", "stance_contact")
+            for n in expected} == registry, "a task of the registry has no independent law here"
+    assert set(got) == set(expected)
+    for name, a in expected.items():
+        np.testing.assert_allclose(got[name], a, rtol=1e-9, atol=1e-9, err_msg=name)
+
+
 def test_torques_of_eq10_equal_rnea_with_the_solved_accelerations_and_forces():
     p = params()
     wbc = WholeBodyController(p)
