@@ -205,7 +205,8 @@ def paused_controller(pause_s: float = 1.0, log_dir=None) -> Outcome:
 
 _FLOOD = r"""
 import math, sys, time
-from bruce_common import ros_runtime, model as desc
+from bruce_common import ros_runtime
+from bruce_description import model as desc
 ros_runtime.init([])
 import rclpy
 from rclpy.node import Node
