@@ -214,10 +214,11 @@ def _perf_as(title: str):
     return lambda d, meta: perf(d, meta, title)
 
 
-SECTIONS = [  # (directory, file, renderer); perf_fifo / perf_nopin: optional side runs of the same bench
+SECTIONS = [  # (directory, file, renderer); perf_normal / perf_nopin: optional side runs of the same bench
     ("perf", None, perf),
     ("perf_1000", "perf.json", _perf_as("The graph walking at 500 and 1000 Hz (an earlier run, lockstep pinned)")),
-    ("perf_fifo", "perf.json", _perf_as("The graph walking, with SCHED_FIFO 50 (opt-in: sched_fifo_priority)")),
+    ("perf_normal", "perf.json", _perf_as("The graph walking on the normal scheduler (sched_fifo_priority: 0 for "
+                                          "the sim and bruce-control)")),
     ("perf_nopin", "perf.json", _perf_as("The graph walking, unpinned (cpu_affinity [] everywhere)")),
     ("wbc", None, wbc), ("estimator", None, estimator), ("planner", None, planner),
     ("sim", None, sim), ("ros", None, ros), ("bus", None, bus), ("fakehw", None, fakehw),
