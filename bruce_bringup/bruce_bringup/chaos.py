@@ -291,14 +291,15 @@ def extreme_cmd_vel(log_dir=None) -> Outcome:
     return out
 
 
+WALK_TRIES = 3  # planner_dies: walks requested at most, until one lasts until the kill
+
+
 def planner_dies(log_dir=None) -> Outcome:
     out = Outcome("the planner process killed while walking (separate processes, lockstep)",
                   "the controller lands a capture step and stands on both feet; FAULT only if it cannot")
     g = Graph(compose=False, log_dir=log_dir)
     try:
         assert g.standing(), "never stood"
-        g.request(modes.WALKING)
-        assert g.spin(20.0, lambda: g.mode() == modes.WALKING), f"never walked: {g.status.reason if g.status else '?'}"
         from geometry_msgs.msg import Twist
 
         from bruce_common.ros_runtime import reliable_qos
@@ -306,10 +307,23 @@ def planner_dies(log_dir=None) -> Outcome:
         pub = g.node.create_publisher(Twist, "cmd_vel", reliable_qos(10))
         cmd = Twist()
         cmd.linear.x = 0.3
-        t_end = g.sim_time() + 2.5
-        while g.sim_time() < t_end:
-            pub.publish(cmd)
-            g.spin(0.02)
+        # The precondition: walking when the planner dies. The planner's own process runs beside the lockstep, so
+        # on a loaded machine its first plan can miss the controller's first_plan_timeout_s (the controller then
+        # stands again, as it should: tests/test_controller.py); the walk is requested again, at most WALK_TRIES.
+        fallbacks = []
+        for _ in range(WALK_TRIES):
+            g.request(modes.WALKING)
+            assert g.spin(20.0, lambda: g.mode() == modes.WALKING), \
+                f"never walked: {g.status.reason if g.status else '?'}"
+            t_end = g.sim_time() + 2.5
+            while g.sim_time() < t_end and g.mode() == modes.WALKING:
+                pub.publish(cmd)
+                g.spin(0.02)
+            if g.mode() == modes.WALKING:
+                break
+            fallbacks.append(g.status.reason if g.status else "?")
+            assert g.spin(20.0, lambda: g.mode() == modes.STANDING), "did not stand after the walk ended"
+        assert g.mode() == modes.WALKING, f"no walk lasted 2.5 s: {fallbacks}"
         t_kill = g.sim_time()
         g.kill("planner")
         g.spin(60.0, lambda: g.mode() not in (modes.WALKING, None))
@@ -317,7 +331,8 @@ def planner_dies(log_dir=None) -> Outcome:
         g.spin_sim(1.5)
         out.details = {"modes_after": [(round(t, 3), m, r) for t, m, r in g.modes if t >= t_kill],
                        "modes_before": [(round(t, 3), m, r) for t, m, r in g.modes if t < t_kill][-3:],
-                       "t_kill": round(t_kill, 3), "max_tilt_deg": round(g.max_tilt, 1)}
+                       "t_kill": round(t_kill, 3), "max_tilt_deg": round(g.max_tilt, 1),
+                       "walks_ended_before_the_kill": fallbacks}
         out.ok = g.mode() == modes.STANDING and g.upright()
         out.observed = (f"{'STANDING' if g.mode() == modes.STANDING else f'mode {g.mode()}'} "
                         f"({g.status.reason if g.status else '?'}), max tilt {g.max_tilt:.1f} deg")
