@@ -122,7 +122,7 @@ def test_the_sim_profile_pairs_a_joint_state_with_the_imu_and_switches_of_its_st
         assert used[-1] == (3, 2.0) and len(used) == 3
         est._on_imu_raw(imu(4)), est._on_contacts_raw(contacts(4))
         assert used[-1] == (4, 4.0)
-        est.p["sync_inputs_by_stamp"] = False  # the hardware's setting: at once, with the latest samples
+        est.p = est.p.replace(sync_inputs_by_stamp=False)  # the hardware's setting: at once, with the latest samples
         est._on_joints_raw(joints(5))
         assert used[-1] == (5, 4.0)
         est.node.destroy_node()

@@ -197,3 +197,27 @@ def test_an_empty_list_default_is_declared_with_its_element_type(ros_domain):
         bare.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+
+
+def test_resolved_parameters_are_read_only_with_attribute_access_and_replace_revalidates():
+    import copy
+    import json
+    import pickle
+
+    p = load_node_params(WBC_NODE, WBC_PARAMS, PARAMS / "wbc.yaml")
+    assert p.torso_kp == p["torso_kp"] == [500.0, 500.0, 200.0]
+    with pytest.raises(AttributeError, match=r"bruce_wbc\.torso_kpp: no such parameter"):
+        _ = p.torso_kpp
+    for write in (lambda: p.__setitem__("f_min", 2.0), lambda: setattr(p, "f_min", 2.0), lambda: p.update(f_min=2.0),
+                  lambda: p.pop("f_min"), lambda: p.__delitem__("f_min")):
+        with pytest.raises(TypeError, match="read-only"):
+            write()
+    q = p.replace(f_min=2.0)
+    assert q.f_min == 2.0 and p.f_min == 1.0
+    with pytest.raises(ParameterError, match=r"bruce_wbc\.f_min: 50\.0 must be <= bruce_wbc\.f_max"):
+        p.replace(f_min=50.0, f_max=40.0)  # the relations too
+    with pytest.raises(ParameterError, match="unknown parameter"):
+        p.replace(f_mni=2.0)
+    back = pickle.loads(pickle.dumps(p))  # sweeps send parameters to their workers
+    assert back == p and back.node == "bruce_wbc" and back.fall_tilt == p.fall_tilt
+    assert copy.deepcopy(p) == p and json.loads(json.dumps(p)) == dict(p) and {**p} == dict(p)

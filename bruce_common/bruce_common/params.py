@@ -138,8 +138,47 @@ class Schema(tuple):
         return obj
 
 
+class ParamValues(dict):
+    """A node's validated parameters, read-only: ``p["torso_kp"]`` as before, or ``p.torso_kp``. A misspelt name is
+    an AttributeError naming ``node.key``; writing is a TypeError (a changed value is a new set:
+    ``p.replace(key=value)``, validated again). A dict for everything that reads one (json, ``**p``)."""
+
+    __slots__ = ("node", "schema")
+
+    def __init__(self, node: str, values: Mapping[str, Any], schema: Sequence[Param] = ()):
+        super().__init__(values)
+        object.__setattr__(self, "node", node)
+        object.__setattr__(self, "schema", schema)
+
+    def __getattr__(self, key: str) -> Any:
+        try:
+            return self[key]
+        except KeyError:
+            raise AttributeError(f"{self.node}.{key}: no such parameter") from None
+
+    def _read_only(self, *_a, **_k):
+        raise TypeError(f"the parameters of {self.node} are read-only: use .replace(key=value)")
+
+    __setitem__ = __delitem__ = __setattr__ = __delattr__ = _read_only
+    clear = pop = popitem = setdefault = update = __ior__ = _read_only
+
+    def replace(self, **changes) -> ParamValues:
+        """A new set with ``changes``, checked against the schema (values, ranges, relations) when it has one."""
+        values = {**self, **changes}
+        return resolve(self.node, self.schema, values) if self.schema else ParamValues(self.node, values)
+
+    def __reduce__(self):  # pickling (sweeps send parameters to workers) rebuilds it without writing into it
+        return ParamValues, (self.node, dict(self), self.schema)
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+
 def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
-            require_all: bool = False) -> dict[str, Any]:
+            require_all: bool = False) -> ParamValues:
     """Validate ``values`` against ``schema``: an unknown key is an error naming it; a missing one takes its
     default (or, with ``require_all``, is an error too). Returns a complete dict of checked values."""
     known = {p.name for p in schema}
@@ -156,7 +195,7 @@ def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
             out[p.name] = p.check(node, p.default)
     for rel in getattr(schema, "relations", ()):
         rel.check(node, out)
-    return out
+    return ParamValues(node, out, schema)
 
 
 def default_params_dir() -> Path:

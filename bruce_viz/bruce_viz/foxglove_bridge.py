@@ -81,11 +81,8 @@ class FoxgloveBridge:
 
         self.node = n = Node(BRIDGE_NODE)
         self.log = n.get_logger()
-        self.p = p = declare_and_load(n, BRIDGE_PARAMS)
-        if host is not None:
-            p["host"] = host
-        if port is not None:
-            p["port"] = port
+        p = declare_and_load(n, BRIDGE_PARAMS)
+        self.p = p = p.replace(**{k: v for k, v in (("host", host), ("port", port)) if v is not None})
         self.sim_time = sim_time or bool(n.get_parameter("use_sim_time").value)
         self.newest_only = {n.resolve_topic_name(t) for t in p["newest_only_topics"]}
         self.latched_names = {n.resolve_topic_name(t) for t in LATCHED_TOPICS}
