@@ -136,9 +136,9 @@ def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently()
         - g["swing_ori_kd"] * (H.T @ frame_vel(wbc.ankle_ids["r"]).angular),
         "contact_0": np.zeros(3), "contact_1": np.zeros(3),  # the left (stance) foot's toe and heel: held still
     }
-    registry = {t.name for t in TASKS}
-    assert {n if not n.startswith(("swing", "contact")) else n.rsplit("_", 1)[0].replace("contact", "stance_contact")
-            for n in expected} == registry, "a task of the registry has no independent law here"
+    task_of = {"swing_position_r": "swing_position", "swing_orientation_r": "swing_orientation",
+               "contact_0": "stance_contact", "contact_1": "stance_contact"}
+    assert {task_of.get(n, n) for n in expected} == {t.name for t in TASKS}, "a task has no independent law here"
     assert set(got) == set(expected)
     for name, a in expected.items():
         np.testing.assert_allclose(got[name], a, rtol=1e-9, atol=1e-9, err_msg=name)

@@ -223,7 +223,7 @@ def load_params_file(path: str | Path, node: str) -> dict[str, Any]:
 
 
 def load_node_params(node: str, schema: Sequence[Param], path: str | Path | None = None,
-                     overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                     overrides: Mapping[str, Any] | None = None) -> ParamValues:
     """In-process equivalent of a node start-up: the graph-wide values of ``common.yaml`` beside the
     node's file (as a launch passes both files), the node's file, then overrides; validated."""
     path = Path(path) if path else default_params_dir() / f"{node.removeprefix('bruce_')}.yaml"
@@ -262,7 +262,8 @@ def realtime_params(cpus: tuple = (), fifo: int = 0) -> tuple:
     ``fifo``. The graph's defaults are for the robot's 2-core computer: the robot's side (sim or BEAR driver)
     on CPU 0, bruce-control on CPU 1 (measured here, real-time graph walking at 500 Hz: sensor-to-command
     latency p99 4.7 -> 3.5 ms pinned, 2.4 ms also with the viewer on /robot_state); the sim and bruce-control
-    under SCHED_FIFO (p99 2.3-6.1 ms without, 1.6-1.8 ms with; README *Status*). A CPU the process may not
+    under SCHED_FIFO (real time, 500 Hz, session 7: p99 1.6-5.2 ms and no fall in 9 runs with it, 2.3-31 ms and
+    1 fall in 11 without; README *Real time on two cores*). A CPU the process may not
     use, or a priority the system refuses (no rtprio limit, no CAP_SYS_NICE), is a warning at start-up and the
     process runs unpinned or on the normal scheduler."""
     return (Param("cpu_affinity", "int_array", list(cpus), "pin every thread of this process to these CPUs "
