@@ -3,6 +3,8 @@ bruce_estimator:
   ros__parameters:
     cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
+    lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
+    trace_file: ""  # write a wall-clock trace of the control loop's events (the sim, bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
     model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     orientation_gain: 0.5  # accelerometer correction of the attitude [1/s] (time constant of the tilt convergence = 1/gain)
     gyro_bias_gain: 0.05  # integral gain of the gyro-bias estimate [1/s^2]
@@ -24,5 +26,6 @@ bruce_estimator:
     min_com_height: 0.1  # lower bound of the CoM height used for omega [m]
     odom_decimation: 10  # publish /odom every N published estimates
     composed_state_rate_hz: 100.0  # in bruce-control (the controller in the same process takes every estimate) /robot_state is published at this rate of the robot's time, on its multiples; a stand-alone estimator publishes every estimate [Hz]
+    sensor_queue_depth: 1  # samples kept per sensor stream while the node is busy (QoS depth): 1 estimates from the newest after a stall of the machine, a deeper queue works off a backlog of stale samples first, each a control tick late (real time, 500 Hz: a 3 ms stall cost 8 ticks over 2 ms)
     sensor_qos_reliable: false  # read /joint_states, /imu and /foot_contacts reliably: the sim's lockstep, where every sample counts (the launcher sets it for the sim). False: best effort, which takes the hardware's best-effort sensor streams (a reliable one blocked the BEAR bus thread 74 ms once, mid-run) and a reliable writer too
     sync_inputs_by_stamp: false  # pair a joint state with the IMU and foot-switch samples of the same stamp (held until they arrive, or until the next joint state): the sim stamps the three with its tick, so its estimates do not depend on the order DDS delivers them in (lockstep is repeatable to the bit); the launcher sets it for the sim. False: the latest samples (the hardware's sources have their own clocks)

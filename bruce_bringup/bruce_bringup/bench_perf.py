@@ -7,7 +7,11 @@ four pushes (12 N for 0.1 s at 2, 4, 6, 8 s: left, right, forward, backward, rep
             physics starts: the robot ran that period on the previous one), the controller's callback over
             its period (WBC deadline misses), each process's CPU share, and whether it fell
   lockstep  the same graph in lockstep: simulated / wall time
-per control rate (``rates``). Writes DIR/perf.json (keys: realtime / lockstep per rate) and a summary.
+  platform  first, the machine alone: how late a SCHED_FIFO process that does nothing else wakes at the
+            control period, on every CPU (the floor under the latency; ``platform_wakeups``)
+per control rate (``rates``). The latency percentiles are over every tick of the run (the sim's histogram). Writes
+DIR/perf.json (keys: platform, realtime / lockstep per rate) and a summary. Where a latency tail comes from, tick
+by tick: the ``trace_file`` parameters and ``scripts/trace_latency.py``.
 """
 
 from __future__ import annotations
@@ -23,6 +27,54 @@ PUSH_DURATION = 0.1
 PUSH_CYCLE_S = 10.0
 STAND_S = 1.0  # standing before walking [s of sim time]
 FALL_HEIGHT = 0.2  # [m] torso below this: fallen
+
+
+PLATFORM_S = 20.0  # [s] of the machine-alone wake-up measurement
+
+
+def _wakeups(cpu: int, seconds: float, period_s: float, prio: int) -> dict:
+    """One process pinned to ``cpu``, under SCHED_FIFO ``prio`` if the system grants it, sleeping to absolute
+    deadlines ``period_s`` apart for ``seconds``: how late it woke [ms]."""
+    import numpy as np
+
+    os.sched_setaffinity(0, {cpu})
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        fifo = prio > 0
+    except (OSError, ValueError):
+        fifo = False
+    n = int(seconds / period_s)
+    late = np.empty(n)
+    clock = time.perf_counter
+    t = clock()
+    for i in range(n):
+        t += period_s
+        d = t - clock()
+        if d > 0:
+            time.sleep(d)
+        late[i] = clock() - t
+    ms = late * 1e3
+    return {"cpu": cpu, "sched_fifo": fifo, "wakeups": n, "late_ms_p50": round(float(np.percentile(ms, 50)), 3),
+            "late_ms_p99": round(float(np.percentile(ms, 99)), 3),
+            "late_ms_p999": round(float(np.percentile(ms, 99.9)), 3), "late_ms_max": round(float(ms.max()), 2),
+            "over_1ms_per_min": round(float((ms > 1.0).sum()) * 60.0 / seconds, 1),
+            "over_2ms_per_min": round(float((ms > 2.0).sum()) * 60.0 / seconds, 1)}
+
+
+def platform_wakeups(seconds: float = PLATFORM_S, rate_hz: float = 500.0) -> list:
+    """The machine alone, before any graph (a cyclictest in Python): on every CPU at once, a process that does
+    nothing but wake at the control period under the control loops' SCHED_FIFO priority. Its lateness is the floor
+    under the graph's sensor-to-command latency, which takes four such wake-ups (the two processes' DDS threads
+    and executors) each tick: a machine that stalls a CPU for milliseconds (here: a virtual machine, whose
+    host deschedules a virtual CPU) shows it here first."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from bruce_common.params import FIFO_PRIORITY
+
+    cpus = sorted(os.sched_getaffinity(0))
+    with ProcessPoolExecutor(len(cpus)) as pool:
+        futures = [pool.submit(_wakeups, c, seconds, 1.0 / rate_hz, FIFO_PRIORITY) for c in cpus]
+        return [f.result() for f in futures]
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -134,6 +186,10 @@ def _measure(lockstep: bool, rate: float, seconds: float, params_dir, log_dir: P
             "commands_percent_of_rate": round(100.0 * commands / (sim_dt * rate), 2) if sim_dt > 0 else None,
             "latency_ms_p50": float(v1.get("command_latency_ms_p50", "nan")),
             "latency_ms_p99": float(v1.get("command_latency_ms_p99", "nan")),
+            "latency_ms_p999": float(v1.get("command_latency_ms_p999", "nan")),
+            "latency_ms_max": float(v1.get("command_latency_ms_max", "nan")),
+            "latency_over_2ms_percent": round(100.0 * int(v1.get("command_latency_over_2ms", 0))
+                                              / max(int(v1.get("command_latency_samples", 0)), 1), 3),
             "late_command_percent": round(100.0 * late / max(ticks, 1), 2),
             "wbc_deadline_misses": misses, "wbc_deadline_miss_percent": round(100.0 * misses / max(ticks, 1), 2),
             "wbc_tick_us_p50": float(wbc_diag.get("tick_us_p50", "nan")),
@@ -158,6 +214,13 @@ def run(out_dir: Path, seconds: float = 60.0, params_dir=None, rates="500,1000")
     out_dir.mkdir(parents=True, exist_ok=True)
     rate_list = [float(r) for r in str(rates).split(",")]
     res = {"seconds": seconds, "walk_speed_mps": WALK_SPEED, "pushes": "paper's four, every 10 s", "by_rate": {}}
+    print(f"bench perf: the machine alone, {PLATFORM_S:.0f} s of wake-ups at {rate_list[0]:.0f} Hz on every CPU",
+          flush=True)
+    res["platform"] = platform_wakeups(PLATFORM_S, rate_list[0])
+    for p in res["platform"]:
+        print(f"  CPU {p['cpu']}: late p50 {p['late_ms_p50']:.3f} / p99 {p['late_ms_p99']:.3f} / p99.9 "
+              f"{p['late_ms_p999']:.3f} / max {p['late_ms_max']:.1f} ms, {p['over_2ms_per_min']} wake-ups/min over 2 ms"
+              f"{'' if p['sched_fifo'] else ' (normal scheduler: SCHED_FIFO refused)'}", flush=True)
     for rate in rate_list:
         r = {}
         for lockstep in (False, True):

@@ -24,8 +24,11 @@ import sys
 
 from bruce_common import ros_runtime
 from bruce_common.params import ParameterError
+from bruce_common.timing import CTRL_END, Housekeeping
 
 NAME = "bruce_control"
+SLACK_USE = 0.9  # reports may use the control period up to this fraction of it after the tick's input came
+HOUSEKEEPING_BACKSTOP_HZ = 4.0  # no ticks (a stalled sensor stream): the reports still go out (<= 0.5 s late)
 
 
 class ControlContainer:
@@ -35,12 +38,20 @@ class ControlContainer:
         from bruce_wbc import modes
         from bruce_wbc.node import WbcNode
 
-        self.est = EstimatorNode(composed=True)
-        self.planner = PlannerNode(state_topic=False)
-        self.wbc = WbcNode(state_topic=False)
+        # the nodes' periodic reports run in the slack of the control period, one per tick, after its command
+        self.housekeeping = Housekeeping()
+        self.est = EstimatorNode(composed=True, housekeeping=self.housekeeping)
+        self.planner = PlannerNode(state_topic=False, housekeeping=self.housekeeping)
+        self.wbc = WbcNode(state_topic=False, housekeeping=self.housekeeping)
+        self.wbc.node.create_timer(1.0 / HOUSEKEEPING_BACKSTOP_HZ, self.housekeeping.backstop,
+                                   clock=ros_runtime.steady_clock())
         self._walking = modes.WALKING
+        self.period = 1.0 / self.wbc.p["control_rate_hz"]
         self.est.on_estimate = self.on_estimate
         self.est.on_repeat = self.wbc.republish
+        self.est.trace = self.housekeeping.trace = self.trace = self.wbc.trace
+        if self.trace is not None:
+            self.trace.watch_gc()
         self.nodes = [self.est.node, self.planner.node, self.wbc.node]
 
     def on_estimate(self, est, stamp) -> None:
@@ -53,6 +64,10 @@ class ControlContainer:
         if plan is not None:
             ctrl.set_plan(plan, est.time)
             self.planner.publish(plan, stamp)
+        if self.trace is not None:
+            self.trace.mark(CTRL_END, stamp.sec * 1_000_000_000 + stamp.nanosec)
+        # a report only if it fits before the next tick's sensors are due (one period after this tick's came)
+        self.housekeeping.run_one(self.est.input_wall_time + SLACK_USE * self.period)
 
 
 def main(argv=None) -> int:

@@ -270,7 +270,11 @@ def realtime_params(cpus: tuple = (), fifo: int = 0) -> tuple:
                   "([] = no pinning)", min=0, max=1023),
             Param("sched_fifo_priority", "int", int(fifo), "run every thread of this process under SCHED_FIFO at "
                   "this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning "
-                  "and the normal scheduler)", min=0, max=99))
+                  "and the normal scheduler)", min=0, max=99),
+            Param("lock_memory", "bool", False, "mlockall the process's memory at start-up (no page fault in the "
+                  "loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)"),
+            Param("trace_file", "str", "", "write a wall-clock trace of the control loop's events (the sim, "
+                  "bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)"))
 
 
 REALTIME_PARAMS = realtime_params()  # unpinned

@@ -76,11 +76,14 @@ def steady_clock():
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+MCL_CURRENT, MCL_FUTURE = 1, 2  # mlockall(2) flags (Linux)
+
+
 def apply_realtime(p: dict, log=None) -> dict:
-    """The process's CPU affinity and SCHED_FIFO priority from its node's parameters (``cpu_affinity``,
-    ``sched_fifo_priority``), applied to every thread the process has (rclpy's and the DDS threads are
-    made before the parameters are read). A setting that the system refuses is reported, not fatal.
-    Returns what was applied."""
+    """The process's CPU affinity, SCHED_FIFO priority and memory lock from its node's parameters
+    (``cpu_affinity``, ``sched_fifo_priority``, ``lock_memory``), applied to every thread the process has
+    (rclpy's and the DDS threads are made before the parameters are read). A setting that the system refuses
+    is reported, not fatal. Returns what was applied."""
     import os
 
     done = {}
@@ -102,6 +105,15 @@ def apply_realtime(p: dict, log=None) -> dict:
         except OSError as exc:
             done["sched_fifo_error"] = (f"{exc}: normal scheduler (grant an rtprio limit or CAP_SYS_NICE, or set "
                                         "sched_fifo_priority: 0)")
+    if p.get("lock_memory"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            done["lock_memory"] = True
+        else:
+            done["lock_memory_error"] = (f"mlockall: {os.strerror(ctypes.get_errno())} (grant a memlock limit or "
+                                         "CAP_IPC_LOCK, or set lock_memory: false)")
     if log is not None and done:
         (log.warning if any(k.endswith("error") for k in done) else log.info)(f"real-time settings: {done}")
     return done

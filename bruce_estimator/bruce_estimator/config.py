@@ -45,6 +45,10 @@ ESTIMATOR_PARAMS = (
     Param("composed_state_rate_hz", "float", 100.0, "in bruce-control (the controller in the same process takes "
           "every estimate) /robot_state is published at this rate of the robot's time, on its multiples; a "
           "stand-alone estimator publishes every estimate [Hz]", min=1.0, max=4000.0),
+    Param("sensor_queue_depth", "int", 1, "samples kept per sensor stream while the node is busy (QoS depth): 1 "
+          "estimates from the newest after a stall of the machine, a deeper queue works off a backlog of stale "
+          "samples first, each a control tick late (real time, 500 Hz: a 3 ms stall cost 8 ticks over 2 ms)",
+          min=1, max=1000),
     Param("sensor_qos_reliable", "bool", False,
           "read /joint_states, /imu and /foot_contacts reliably: the sim's lockstep, where every sample counts "
           "(the launcher sets it for the sim). False: best effort, which takes the hardware's best-effort sensor "

@@ -11,13 +11,12 @@ joint input stops; in lockstep a stalled sim stalls that clock too.
 from __future__ import annotations
 
 import time
-from collections import deque
 
 import numpy as np
 
 from bruce_common import cdr, ros_runtime
 from bruce_common.params import declare_and_load
-from bruce_common.timing import GapMeter, RateGate
+from bruce_common.timing import CTRL_CONTACTS, CTRL_IMU, CTRL_JOINTS, GapMeter, Housekeeping, RateGate, Rolling
 from bruce_description import model as desc
 from bruce_description.state import stamp_seconds, state_to_msg
 
@@ -25,6 +24,7 @@ from .config import ESTIMATOR_PARAMS, NODE_NAME
 from .core import ComplementaryEstimator, EstimatorSample
 
 STALE_CHECK_HZ = 50.0
+DIAGNOSTICS_RATE_HZ = 1.0
 TICKS_KEPT = 2000
 
 
@@ -34,9 +34,10 @@ def _ns(sec: int, nanosec: int) -> int:
 
 
 class EstimatorNode:
-    def __init__(self, composed: bool = False):
+    def __init__(self, composed: bool = False, housekeeping: Housekeeping | None = None):
         """``composed``: in bruce-control, where ``on_estimate`` takes every estimate, /robot_state is published
-        at composed_state_rate_hz only (a stand-alone estimator publishes every estimate)."""
+        at composed_state_rate_hz only (a stand-alone estimator publishes every estimate). ``housekeeping``: the
+        process's scheduler of the periodic reports (default: this node's timers)."""
         from builtin_interfaces.msg import Time
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
@@ -58,16 +59,18 @@ class EstimatorNode:
         self.imu_ns = self.contacts_ns = -1  # the stamps of the latest IMU and foot-switch samples
         self._pending = None  # sync_inputs_by_stamp: a joint state waiting for its stamp's IMU / foot switches
         self.last_input_time: float | None = None
+        self.input_wall_time = 0.0
         self.count = 0
         self.joint_gaps = GapMeter()  # the longest wall-clock time between two joint states received
-        self.tick_us: deque = deque(maxlen=TICKS_KEPT)
+        self.tick_us = Rolling(TICKS_KEPT)
         self.pub_state = n.create_publisher(RobotState, "robot_state", _qos())
         self.pub_odom = n.create_publisher(Odometry, "odom", _qos(10))
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))
         # raw subscriptions: the fields are read from the CDR bytes (bruce_common.cdr), not converted into
         # Python messages (saves 10-40 us a message); an unexpected layout falls back to rclpy's conversion
         # best-effort readers take the hardware's best-effort sensor streams (and a reliable writer's)
-        sensor = _qos() if self.p["sensor_qos_reliable"] else ros_runtime.sensor_qos()
+        depth = self.p["sensor_queue_depth"]
+        sensor = _qos(depth) if self.p["sensor_qos_reliable"] else ros_runtime.sensor_qos(depth)
         n.create_subscription(Imu, "imu", self._on_imu_raw, sensor, raw=True)
         n.create_subscription(FootContacts, "foot_contacts", self._on_contacts_raw, sensor, raw=True)
         n.create_subscription(JointState, "joint_states", self._on_joints_raw, sensor, raw=True)
@@ -76,7 +79,7 @@ class EstimatorNode:
         self._js_reader = cdr.NamedArrays(3, with_u8=False)
         steady = ros_runtime.steady_clock()
         n.create_timer(1.0 / STALE_CHECK_HZ, self._check_stale, clock=steady)
-        n.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        (housekeeping or Housekeeping(n)).every(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         self.msg = RobotState()
         self.msg.header.frame_id = "odom"
         self.msg.joint_name = list(desc.JOINT_NAMES)
@@ -86,6 +89,7 @@ class EstimatorNode:
         self._index = None
         self._names = None
         self.DiagnosticArray = DiagnosticArray
+        self.trace = None  # a container's EventTrace (trace_file): the raw callbacks' arrival times
         self.on_estimate = None  # a container's in-process consumer: called with each estimate, first
         self.on_repeat = None  # ... and when a sample repeats the last instant (nothing new to estimate)
         self.publish_gate = RateGate(self.p["composed_state_rate_hz"]) if composed else None
@@ -96,6 +100,8 @@ class EstimatorNode:
         return deserialize_message(data, self._types[kind])
 
     def _on_imu_raw(self, data: bytes) -> None:
+        if self.trace is not None:
+            self.trace.mark(CTRL_IMU)
         try:
             sec, nsec, self.gyro, self.accel = cdr.read_imu(data)
         except cdr.CdrError:
@@ -106,6 +112,8 @@ class EstimatorNode:
         self._release()
 
     def _on_contacts_raw(self, data: bytes) -> None:
+        if self.trace is not None:
+            self.trace.mark(CTRL_CONTACTS)
         try:
             sec, nsec, c = cdr.read_foot_contacts(data)
         except cdr.CdrError:
@@ -123,6 +131,8 @@ class EstimatorNode:
         except cdr.CdrError:
             self._on_joints(self._fallback("joints", data))
             return
+        if self.trace is not None:
+            self.trace.mark(CTRL_JOINTS, sec * 1_000_000_000 + nsec, t0)
         self._joints(self._Time(sec=sec, nanosec=nsec), names, pos, vel, t0)
 
     def _on_imu(self, msg) -> None:
@@ -190,6 +200,7 @@ class EstimatorNode:
                 self.on_repeat()
             return
         self.last_input_time = sample.time
+        self.input_wall_time = t0  # when this estimate's input arrived (perf_counter): the tick's start
         self.tick_us.append((time.perf_counter() - t0) * 1e6)
         if self.on_estimate is not None:  # the controller in this process acts before anything is published
             self.on_estimate(est, stamp)
@@ -231,10 +242,10 @@ class EstimatorNode:
         d = DiagnosticStatus(name="bruce_estimator: state", hardware_id="estimator")
         d.level = DiagnosticStatus.OK if st.valid else DiagnosticStatus.ERROR
         d.message = "valid" if st.valid else st.reason
-        ticks = np.fromiter(self.tick_us, dtype=float) if self.tick_us else np.zeros(1)
+        p50, p99 = self.tick_us.percentiles(50, 99)
         d.values = [KeyValue(key=k, value=v) for k, v in {
             "estimates": str(self.count), "rejected_samples": str(self.core.rejected_samples),
-            "update_us_p50": f"{np.percentile(ticks, 50):.1f}", "update_us_p99": f"{np.percentile(ticks, 99):.1f}",
+            "update_us_p50": f"{p50:.1f}", "update_us_p99": f"{p99:.1f}",
             "left_contact": str(st.contact["l"]), "right_contact": str(st.contact["r"]),
             "joint_state_gap_ms_max": f"{1e3 * self.joint_gaps.take():.1f}"}.items()]  # received, since the last report
         arr = self.DiagnosticArray(status=[d])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
-from bruce_common.timing import RateGate
+from bruce_common.timing import Housekeeping, RateGate
 from bruce_description.state import RobotStateData, state_from_msg
 
 from .config import NODE_NAME, PLANNER_PARAMS
@@ -24,10 +24,11 @@ DIAGNOSTICS_RATE_HZ = 1.0
 
 
 class PlannerNode:
-    def __init__(self, state_topic: bool = True):
+    def __init__(self, state_topic: bool = True, housekeeping: Housekeeping | None = None):
         """``state_topic=False``: the state and the controller's mode come from ``plan_on``, called by the
         estimator node in the same process (bruce_bringup.control_container), instead of /robot_state and
-        /controller_status."""
+        /controller_status. ``housekeeping``: the process's scheduler of the periodic reports (default: this
+        node's timers)."""
         from geometry_msgs.msg import Point, Twist, Vector3
         from rclpy.node import Node
 
@@ -51,8 +52,9 @@ class PlannerNode:
             n.create_subscription(ControllerStatus, "controller_status", self._on_controller, _qos(10))
         n.create_subscription(Twist, "cmd_vel", self._on_cmd, _qos(10))
         n.create_service(SetMode, "planner/set_mode", self._on_set_mode)
-        n.create_timer(1.0 / STATUS_RATE_HZ, self._publish_status, clock=ros_runtime.steady_clock())
-        n.create_timer(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics, clock=ros_runtime.steady_clock())
+        hk = housekeeping or Housekeeping(n)
+        hk.every(1.0 / STATUS_RATE_HZ, self._publish_status)
+        hk.every(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", _qos(10))

@@ -24,14 +24,12 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections import deque
-
-import numpy as np
 
 from bruce_common import cdr, ros_runtime
 from bruce_common.params import ParameterError, declare_and_load
 from bruce_common.ros_runtime import reliable_qos
 from bruce_common.rosenv import to_ros_time
+from bruce_common.timing import SIM_CMD, SIM_PUB, SIM_TICK, EventTrace, Housekeeping, LatencyHistogram
 from bruce_description import model as desc
 from bruce_description.joint_command import CommandRejected, parse_command
 
@@ -40,6 +38,7 @@ from .physics import SimPhysics
 
 STAMP_TOLERANCE_S = 1e-6  # stamps within this of a tick time are that tick (nanosecond rounding)
 PUBLISH_TIMES_KEPT = 64  # ticks whose wall publish time is kept for the latency measurement
+HOUSEKEEPING_BACKSTOP_HZ = 4.0  # no commands (waiting, paused, a stalled controller): reports <= 0.5 s late
 CATCH_UP_LIMIT_S = 0.1  # realtime: behind the wall clock by more than this, the sim stops trying to catch up
 
 
@@ -66,7 +65,10 @@ class SimNode:
         self.lockstep = p["time_mode"] == "lockstep"
         self.period = self.sim.control_period
         self.latest_cmd_stamp = -math.inf
-        self.latency = deque(maxlen=5000)  # [s] of wall time: tick k's sensors published -> its command
+        self.latency = LatencyHistogram()  # wall time, tick k's sensors published -> its command, whole run
+        self.trace = EventTrace() if p["trace_file"] else None
+        if self.trace is not None:
+            self.trace.watch_gc()
         self.published_at: dict[int, float] = {}  # tick stamp [ns] -> wall time of its publication
         self.stats = {"lockstep_timeouts": 0, "rejected_commands": 0, "accepted_commands": 0,
                       "future_commands": 0, "late_commands": 0, "ticks": 0, "rtf": 0.0}
@@ -100,7 +102,13 @@ class SimNode:
         # run by run() (realtime: at absolute deadlines; lockstep: by the command callback)
         self.timeout_timer = (n.create_timer(p["lockstep_timeout_s"], self._on_lockstep_timeout, clock=steady)
                               if self.lockstep else None)
-        n.create_timer(1.0 / p["diagnostics_rate_hz"], self.publish_diagnostics, clock=steady)
+        # the reports run in the slack of the control period: after a tick's command is in (one per tick), or
+        # by a slow backstop timer while no commands come
+        self.housekeeping = Housekeeping()
+        self.next_tick_wall = math.inf  # realtime: the next tick's wall deadline (perf_counter), for the reports
+        self.housekeeping.every(1.0 / p["diagnostics_rate_hz"], self.publish_diagnostics)
+        self.housekeeping.trace = self.trace
+        n.create_timer(1.0 / HOUSEKEEPING_BACKSTOP_HZ, self.housekeeping.backstop, clock=steady)
 
         # Pre-allocated messages, filled in place every tick.
         self.msg_clock = Clock()
@@ -157,9 +165,12 @@ class SimNode:
             return
         self.sim.set_command(cmd)
         self.stats["accepted_commands"] += 1
-        sent = self.published_at.get(sec * 1_000_000_000 + nsec)
+        key = sec * 1_000_000_000 + nsec
+        sent = self.published_at.get(key)
         if sent is not None:
-            self.latency.append(time.perf_counter() - sent)
+            self.latency.add(time.perf_counter() - sent)
+        if self.trace is not None:
+            self.trace.mark(SIM_CMD, key)
         if stamp > self.latest_cmd_stamp:
             self.latest_cmd_stamp = stamp
         if self.waiting_for_first_command:
@@ -167,6 +178,7 @@ class SimNode:
             self.sim.watchdog.feed(self.sim.time)  # the watchdog starts at the first command
         if self.lockstep and self._command_for_this_tick():
             self._advance()
+        self.housekeeping.run_one(self.next_tick_wall)  # a report only if it fits before the next tick
 
     def _command_for_this_tick(self) -> bool:
         return self.latest_cmd_stamp >= self.sim.time - STAMP_TOLERANCE_S
@@ -260,6 +272,8 @@ class SimNode:
         self.pub_js.publish(js)
         key = stamp.sec * 1_000_000_000 + stamp.nanosec
         self.published_at[key] = now
+        if self.trace is not None:
+            self.trace.mark(SIM_PUB, key)
         if len(self.published_at) > PUBLISH_TIMES_KEPT:
             del self.published_at[next(iter(self.published_at))]
         if self.p["publish_ground_truth"] and k % self.gt_every == 0:
@@ -306,10 +320,15 @@ class SimNode:
                 "accepted_commands": str(self.stats["accepted_commands"]),
                 "watchdog_trips": str(self.sim.watchdog.trips),
                 "push_active": str(self.sim.push_active), "paused": str(self.paused)}
-        if self.latency:
-            lat = np.asarray(self.latency) * 1e3
-            vals["command_latency_ms_p50"] = f"{np.percentile(lat, 50):.3f}"
-            vals["command_latency_ms_p99"] = f"{np.percentile(lat, 99):.3f}"
+        if self.latency.n:
+            lat = self.latency
+            p50, p99, p999 = lat.percentiles(50, 99, 99.9)
+            vals["command_latency_ms_p50"] = f"{p50 * 1e3:.3f}"
+            vals["command_latency_ms_p99"] = f"{p99 * 1e3:.3f}"
+            vals["command_latency_ms_p999"] = f"{p999 * 1e3:.3f}"
+            vals["command_latency_ms_max"] = f"{lat.max * 1e3:.3f}"
+            vals["command_latency_over_2ms"] = str(lat.count_over(0.002))
+            vals["command_latency_samples"] = str(lat.n)
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = ros_runtime.wall_stamp()  # diagnostics report the machine: the wall clock
@@ -330,14 +349,22 @@ class SimNode:
             while not stop.is_set() and rclpy.ok():
                 now = time.perf_counter()
                 if now >= next_t:
+                    if self.trace is not None:
+                        self.trace.mark(SIM_TICK, round(next_t * 1e9))  # key: the deadline (lateness)
                     self._on_timer()
                     next_t += self.wall_period
                     if next_t < now - CATCH_UP_LIMIT_S:
                         next_t = now
+                    if not self.lockstep:
+                        self.next_tick_wall = next_t
+                    if time.perf_counter() >= next_t:  # catching up after a stall, tick after tick: a command
+                        executor.spin_once(timeout_sec=0.0)  # that came meanwhile is taken first
                     continue
                 executor.spin_once(timeout_sec=min(next_t - now, ros_runtime.SPIN_PERIOD_S))
         finally:
             ros_runtime.shutdown(executor, self.node)
+            if self.trace is not None:
+                self.trace.save(self.p["trace_file"])
         return 0
 
     # viewer -----------------------------------------------------------------

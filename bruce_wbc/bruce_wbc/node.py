@@ -11,13 +11,10 @@ never faults the robot.
 from __future__ import annotations
 
 import time
-from collections import deque
-
-import numpy as np
 
 from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
-from bruce_common.timing import GapMeter
+from bruce_common.timing import CTRL_CMD, EventTrace, GapMeter, Housekeeping, Rolling
 from bruce_description import model as desc
 from bruce_description.state import RobotStateData, stamp_seconds, state_from_msg
 
@@ -31,10 +28,11 @@ TICKS_KEPT = 2000  # tick times kept for the status percentiles
 
 
 class WbcNode:
-    def __init__(self, state_topic: bool = True):
+    def __init__(self, state_topic: bool = True, housekeeping: Housekeeping | None = None):
         """``state_topic=False``: the state comes from ``on_state_data`` and the plan from
         ``controller.set_plan`` (the estimator and planner nodes in the same process,
-        bruce_bringup.control_container) instead of /robot_state and /footstep_plan."""
+        bruce_bringup.control_container) instead of /robot_state and /footstep_plan. ``housekeeping``: the
+        process's scheduler of the periodic reports (default: this node's timers; the watchdog is always one)."""
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.node import Node
 
@@ -56,9 +54,10 @@ class WbcNode:
             n.create_subscription(FootstepPlan, "footstep_plan", self._on_plan, qos())  # every touchdown flag
         n.create_service(SetMode, "controller/set_mode", self._on_set_mode)
         steady = ros_runtime.steady_clock()
-        n.create_timer(1.0 / self.p["status_rate_hz"], self._publish_status, clock=steady)
         n.create_timer(1.0 / WATCHDOG_RATE_HZ, self._watchdog, clock=steady)
-        n.create_timer(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics, clock=steady)
+        hk = housekeeping or Housekeeping(n)
+        hk.every(1.0 / self.p["status_rate_hz"], self._publish_status)
+        hk.every(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         self.cmd = JointCommand(name=list(desc.JOINT_NAMES))
         self.ControllerStatus, self.DiagnosticArray = ControllerStatus, DiagnosticArray
         self._plan_from_msg = plan_from_msg
@@ -66,13 +65,15 @@ class WbcNode:
         self.last_state = self.state  # the state of the last tick (a watchdog's or the shutdown's damping tick)
         self.last_state_time: float | None = None  # stamp of the last RobotState [s]
         self.last_stamp = None
-        self.tick_us: deque = deque(maxlen=TICKS_KEPT)  # the controller tick
+        self.tick_us = Rolling(TICKS_KEPT)  # the controller tick
+        self.tick_stats = (0.0, 0.0)  # its p50 and p99 [us] at the last diagnostics (for /controller_status)
         self.state_gaps = GapMeter()  # the longest wall-clock time between two robot_state messages
-        self.cpu_us: deque = deque(maxlen=TICKS_KEPT)
-        self.callback_us: deque = deque(maxlen=TICKS_KEPT)  # message in -> command out, conversions included
+        self.cpu_us = Rolling(TICKS_KEPT)
+        self.callback_us = Rolling(TICKS_KEPT)  # message in -> command out, conversions included
         self.deadline_us = 1e6 / self.p["control_rate_hz"]
         self.deadline_misses = 0
         self.commands = 0
+        self.trace = EventTrace() if self.p["trace_file"] else None  # the process's trace (bruce-control shares it)
 
     # ------------------------------------------------------------------
     def _on_set_mode(self, req, resp):
@@ -120,6 +121,8 @@ class WbcNode:
         c.kp, c.kd = cmd.kp.tolist(), cmd.kd.tolist()
         self.pub_cmd.publish(c)
         self.commands += 1
+        if self.trace is not None:
+            self.trace.mark(CTRL_CMD, stamp.sec * 1_000_000_000 + stamp.nanosec)
 
     def on_shutdown(self) -> None:
         """Ctrl-C / SIGTERM: the last command is damping (before the drivers are stopped), held
@@ -129,6 +132,8 @@ class WbcNode:
             self._publish_command(self.controller.tick(self.last_state).command, self.last_stamp)
             if not ros_runtime.wait_acked(self.pub_cmd, self.p["shutdown_ack_timeout_s"]):
                 self.log.warning("the damping command was not acknowledged in time")
+        if self.trace is not None:
+            self.trace.save(self.p["trace_file"])
 
     def _watchdog(self) -> None:
         """No state for state_timeout_s of the robot's time while balancing: FAULT, one damping command."""
@@ -145,10 +150,7 @@ class WbcNode:
         c = self.controller
         s = self.ControllerStatus(node=NODE_NAME, mode=c.mode, reason=c.reason)
         s.header.stamp = self.node.get_clock().now().to_msg()
-        if self.tick_us:
-            ticks = np.fromiter(self.tick_us, dtype=float)
-            s.tick_time_us = float(np.median(ticks[-200:]))
-            s.tick_time_us_p99 = float(np.percentile(ticks, 99))
+        s.tick_time_us, s.tick_time_us_p99 = self.tick_stats  # of the last diagnostics: a sort costs 0.2 ms here
         s.qp_solve_time_us, s.qp_status, s.qp_failures = float(c.qp_us), int(c.qp_status), c.qp_failures
         s.deadline_misses = self.deadline_misses
         self.pub_status.publish(s)
@@ -164,10 +166,12 @@ class WbcNode:
         vals = {"mode": modes.NAMES[c.mode], "commands": str(self.commands), "qp_failures": str(c.qp_failures),
                 "deadline_misses": str(self.deadline_misses), "deadline_us": f"{self.deadline_us:.0f}",
                 "state_gap_ms_max": f"{1e3 * self.state_gaps.take():.1f}"}  # robot_state received, since the last one
-        for key, dq in (("tick_us", self.tick_us), ("cpu_us", self.cpu_us), ("callback_us", self.callback_us)):
-            if dq:
-                a = np.fromiter(dq, dtype=float)
-                vals[f"{key}_p50"], vals[f"{key}_p99"] = f"{np.percentile(a, 50):.1f}", f"{np.percentile(a, 99):.1f}"
+        for key, rolling in (("tick_us", self.tick_us), ("cpu_us", self.cpu_us), ("callback_us", self.callback_us)):
+            if len(rolling):
+                p50, p99 = rolling.percentiles(50, 99)
+                vals[f"{key}_p50"], vals[f"{key}_p99"] = f"{p50:.1f}", f"{p99:.1f}"
+                if rolling is self.tick_us:
+                    self.tick_stats = (p50, p99)
         d.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr = self.DiagnosticArray(status=[d])
         arr.header.stamp = ros_runtime.wall_stamp()  # diagnostics report the machine: the wall clock
