@@ -148,6 +148,8 @@ PERF_ROWS = [
     ("commands per simulated second, % of the rate", lambda r: f"{r['commands_percent_of_rate']:.1f}", ">= 99"),
     ("sensor-to-command latency p50 / p99 [ms]", lambda r: f"{r['latency_ms_p50']:.2f} / {r['latency_ms_p99']:.2f}",
      "p99 < 2"),
+    ("latency p99.9 / max [ms]; ticks over 2 ms [%]",
+     lambda r: f"{r['latency_ms_p999']:.2f} / {r['latency_ms_max']:.1f}; {r['latency_over_2ms_percent']:.2f}", None),
     ("late commands (the robot ran a period on the previous one) [%]", lambda r: f"{r['late_command_percent']:.1f}",
      None),
     ("WBC deadline misses [%]", lambda r: f"{r['wbc_deadline_miss_percent']:.2f}", "< 0.5"),
@@ -164,6 +166,13 @@ def perf(d, meta, title="The graph walking (real time and lockstep)") -> list[st
     out = [f"## {title}", "", _src(meta), "",
            f"The graph (sim, bruce-control, state publisher) walking {d['walk_speed_mps']} m/s with "
            f"pushes ({d['pushes']}), {d['seconds']:.0f} s of wall time per run."]
+    if d.get("platform"):
+        out += ["", "The machine alone, before the graph: a SCHED_FIFO process per CPU that only wakes at the control "
+                "period (how late it woke; the floor under the latency):", "",
+                "| CPU | late p50 / p99 / p99.9 / max [ms] | wake-ups over 1 ms / over 2 ms per minute |",
+                "|---|---|---|"]
+        out += [f"| {p['cpu']} | {p['late_ms_p50']:.3f} / {p['late_ms_p99']:.3f} / {p['late_ms_p999']:.3f} / "
+                f"{p['late_ms_max']:.1f} | {p['over_1ms_per_min']} / {p['over_2ms_per_min']} |" for p in d["platform"]]
     for rate, runs in d["by_rate"].items():
         modes = [m for m in ("realtime", "lockstep") if m in runs]
         out += ["", f"Control rate {rate} Hz:", "", "| measure | target | " + " | ".join(modes) + " |",
