@@ -216,6 +216,35 @@ def test_swing_foot_gets_no_force():
     np.testing.assert_allclose(out.forces[2:], 0.0, atol=1e-7)
 
 
+def _single_stance_cop(cop_w: float):
+    """The stance foot's centre of pressure along the foot, from the sole centre, in one single-stance solve
+    (the swing foot lifted 3 cm, the CoM 1 cm ahead of the stance foot's reference so that the ankle is needed)."""
+    p = params(cop_w=cop_w)
+    wbc = WholeBodyController(p)
+    wbc.set_state(*random_state(4, scale=0.1))
+    ref = standing_reference(wbc, p)
+    ref.stance = {"l": True, "r": False}
+    ref.com_pos[0] += 0.01
+    ref.swing_pos = {"r": (wbc.data.oMf[wbc.ankle_ids["r"]].translation + [0, 0, 0.03], np.zeros(3), np.zeros(3))}
+    out = wbc.solve(ref)
+    assert out.status == 1
+    toe, heel = (wbc.data.oMf[wbc.contact_ids[j]].translation for j in (0, 1))  # left toe, left heel
+    along = (toe - heel)[:2] / np.linalg.norm((toe - heel)[:2])
+    fz = out.forces[0:2, 2]
+    cop = (fz[0] * toe[:2] + fz[1] * heel[:2]) / fz.sum()
+    return float((cop - 0.5 * (toe[:2] + heel[:2])).dot(along)), out
+
+
+def test_the_stance_cop_task_puts_the_centre_of_pressure_at_the_sole_centre_and_keeps_the_dynamics():
+    off, free = _single_stance_cop(0.0)
+    on, pinned = _single_stance_cop(1e5)
+    assert abs(off) > 0.005  # without it the QP uses the ankle: the CoP 5 mm or more from the sole centre
+    assert abs(on) < 0.05 * abs(off)  # the LIPM's pivot
+    for out in (free, pinned):  # still a solution of (8b) and (11): the floating-base rows hold, no pulling
+        assert out.floating_base_residual < 1e-6
+        assert (out.forces[0:2, 2] >= 0.0).all()
+
+
 @pytest.fixture(scope="module")
 def standing_run():
     """30 s standing in MuJoCo (sensor noise on) with the estimator; a 2 cm CoM height step at 15 s."""

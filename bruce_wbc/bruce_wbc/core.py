@@ -14,7 +14,8 @@ contact (zero contact acceleration as a soft task, 12), swing ankle position and
 swing foot pitch and yaw. Every task owns a fixed block of rows of one stacked
 task matrix; a task that is off this tick (a swing foot's contact rows, the swing
 rows while standing) has weight zero (V-F: task transition by weights), so the
-problem keeps its shape and one J^T W J product builds the Hessian. Torques (10):
+problem keeps its shape and one J^T W J product builds the Hessian. One task acts on the forces, not on
+qdd: the stance foot's centre of pressure at its sole centre (``cop_w``, single stance; ``_cop_task``). Torques (10):
 tau = S_a (H qdd + C v + G - sum J_c^T f), clamped to the actuator limit.
 Dynamics, Jacobians and drifts come from Pinocchio, each computed once per tick.
 
@@ -218,6 +219,8 @@ class WholeBodyController:
         self.g = np.zeros(self.n)
         self.reg_qdd = float(params["w_qdd"])
         self.H[self.nv:, self.nv:] = np.diag(np.full(self.nf, 2.0 * params["w_force"]))  # constant
+        self._H_forces = self.H[self.nv:, self.nv:].copy()
+        self.cop_w = float(params.get("cop_w", 0.0))
         # task gains and weights as arrays once (not converted from the parameter lists every tick)
         self.g3 = {k: _diag3(params[k]) for cls in TASKS for k in cls.gains}  # the gain names come from the tasks
         # the task registry: one block of rows each, stacked
@@ -373,6 +376,23 @@ class WholeBodyController:
             self._sole_to_ankle = float(d.oMf[self.ankle_ids["l"]].translation[0] - sole[0])
         return self._foot_offset
 
+    def _cop_task(self) -> None:
+        """Single stance: w (sum_i d_i fz_i)^2 on the stance foot's toe and heel normal forces, d_i the point's
+        offset along the foot from the sole centre: zero when the centre of pressure is at the sole centre."""
+        Hf = self.H[self.nv:, self.nv:]
+        Hf[:] = self._H_forces
+        if self.swing_side is None:
+            return
+        stance = "r" if self.swing_side == "l" else "l"
+        pts = self._foot_offsets[stance]  # toe, heel in the ankle frame
+        along = pts[0] - pts[1]
+        d = (pts - pts.mean(axis=0)).dot(along / np.linalg.norm(along))  # along the foot, from the sole centre
+        r0 = self._foot_rows[stance]
+        idx = [r0 + 3 * k + 2 for k in range(len(d))]  # the fz entries of the stance foot's points
+        for a, ia in zip(d, idx):
+            for b, ib in zip(d, idx):
+                Hf[ia, ib] += 2.0 * self.cop_w * a * b
+
     def solve(self, ref: WbcReference) -> WbcOutput:
         p, nv = self.p, self.nv
         self._assemble(ref)
@@ -380,6 +400,8 @@ class WholeBodyController:
         # every task ||J qdd + drift - a_des||^2_W, rows stacked: one J^T W J for all; (8b); bounds (11)
         K.build_qp(self.H, self.g, self.A, self.lo, self.hi, self.J, self.drift, self.a_des, self.w,
                    self.reg_qdd, self.M, self.nle, self.Jc, stance_l, stance_r, p["f_min"], p["f_max"])
+        if self.cop_w > 0.0:
+            self._cop_task()
         res = self.backend.solve(self.H, self.g, self.A, self.lo, self.hi)
         x = res.x
         ok = res.status == SOLVED and x is not None and math.isfinite(float(x.dot(x)))
