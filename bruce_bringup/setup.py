@@ -13,7 +13,7 @@ setup(
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="BRUCE walking stack developers",
-    description="The bruce command line: launcher, scenarios, benchmarks, tools.",
+    description="The bruce command line: launcher and graph profiles, bruce-control, scenarios, benchmarks.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -22,7 +22,7 @@ bruce_wbc:
     swing_ori_kd: [0.0, 10.0, 50.0]  # swing foot orientation Kd
     w_qdd: 0.0001  # regularisation weight of qdd
     w_force: 0.0001  # regularisation weight of the contact forces
-    cop_w: 0.0  # single stance: weight of the stance foot's centre of pressure at its sole centre (the LIPM's pivot, the planner's foothold), a soft task on the toe and heel normal forces [1/(N m)^2] (0 = off: the CoP sits 1.1-1.3 cm behind the foothold; 1e5 pins it, README issue 16)
+    cop_w: 0.0  # single stance: weight of the stance foot's centre of pressure at its sole centre (the LIPM's pivot, the planner's foothold), a soft task on the toe and heel normal forces [1/(N m)^2] (0 = off: the CoP sits 1.1-1.3 cm behind the foothold; 1e5 pins it, docs/gait.md)
     friction: 0.5  # friction coefficient of the pyramid (11)
     f_min: 1.0  # normal force lower bound per stance contact point [N]
     f_max: 100.0  # normal force upper bound per stance contact point [N]

@@ -10,8 +10,8 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${BRUCE_VENV:-$ROOT/.venv}"
 STAMPS="$VENV/.bruce-stamps"
 PYTHON="${PYTHON:-python3}"
-PY_PACKAGES=(bruce_common bruce_description bruce_sim bruce_estimator bruce_planner bruce_wbc bruce_bear_driver bruce_sysid bruce_bringup
-  bruce_viz)
+PY_PACKAGES=(bruce_common bruce_description bruce_sim bruce_estimator bruce_planner bruce_wbc bruce_bear_driver bruce_sysid bruce_tools
+  bruce_bringup bruce_viz)
 
 say() { printf '[setup %5ss] %s\n' "$SECONDS" "$*"; }
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bruce_bringup.teleop import Limits, TeleopState
+from bruce_tools.teleop import Limits, TeleopState
 
 from .conftest import spin_until
 
@@ -35,7 +35,7 @@ def test_teleop_keys_follow_teleop_twist_keyboard_and_respect_limits():
 
 
 def test_gamepad_axes_map_to_limited_commands():
-    from bruce_bringup.teleop import Gamepad
+    from bruce_tools.teleop import Gamepad
 
     pad = Gamepad.__new__(Gamepad)  # no device here: the mapping alone
     pad.lim, pad.deadzone = Limits(vx=0.5, vx_back=0.3, vy=0.2, wz=1.0), 0.1
@@ -56,7 +56,7 @@ def test_teleop_process_publishes_and_zeroes_on_exit(rclpy_node):
     got = []
     rclpy_node.create_subscription(Twist, "cmd_vel", lambda m: got.append((m.linear.x, m.angular.z)),
                                    reliable_qos(10))
-    proc = subprocess.Popen([sys.executable, "-m", "bruce_bringup.teleop"], stdin=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "bruce_tools.teleop"], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         assert spin_until(rclpy_node, lambda: len(got) > 3, 30.0)
@@ -140,7 +140,7 @@ def test_status_shows_the_live_graph(ros_domain, node_process):
     params = ROOT / "params"
     node_process("bruce_bringup.hold_node", params / "hold.yaml", "-p", "use_sim_time:=true")
     node_process("bruce_sim.node", params / "sim.yaml")  # real time: diagnostics every second
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.status", "--once", "8"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "bruce_tools.status", "--once", "8"], capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "bruce_sim up" in out.stdout

@@ -79,7 +79,7 @@ class _RecorderOutput:
 
 
 def _start_counting_recorder(bag, *topics) -> _RecorderOutput:
-    return _RecorderOutput(subprocess.Popen([sys.executable, "-m", "bruce_bringup.recorder", "-o", str(bag),
+    return _RecorderOutput(subprocess.Popen([sys.executable, "-m", "bruce_tools.recorder", "-o", str(bag),
                                              *topics], stdout=subprocess.PIPE, stderr=subprocess.STDOUT))
 
 
@@ -136,7 +136,7 @@ def test_play_republishes_a_recorded_bag(rclpy_node, tmp_path):
     rclpy_node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]),
                                    reliable_qos(5000))
     # no settling time here: the player itself waits for this subscriber (--delay: the deadline of that wait)
-    play = subprocess.Popen([sys.executable, "-c", "from bruce_bringup.recorder import play_main; "
+    play = subprocess.Popen([sys.executable, "-c", "from bruce_tools.recorder import play_main; "
                              f"raise SystemExit(play_main(['{bag}', '--delay', '30']))"], stdout=subprocess.PIPE,
                             text=True)
     assert spin_until(rclpy_node, lambda: bool(got) and got[-1] == 999.0, 60.0), got[-3:]
@@ -192,7 +192,7 @@ KILL_PUBLISHER = textwrap.dedent("""
 
 
 def _start_recorder(bag, *topics):
-    return subprocess.Popen([sys.executable, "-m", "bruce_bringup.recorder", "-o", str(bag), *topics, "--quiet"],
+    return subprocess.Popen([sys.executable, "-m", "bruce_tools.recorder", "-o", str(bag), *topics, "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -215,7 +215,7 @@ def _read_with_rosbags(bag):
 def _read_killed_bag(bag):
     """Read directly; if the reader refuses the file, `bruce bag reindex` and read again.
     Returns (messages, whether reindex was needed)."""
-    from bruce_bringup.recorder import bag_main
+    from bruce_tools.recorder import bag_main
 
     try:
         return _read_with_rosbags(bag), False
@@ -229,7 +229,7 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_second(ros_domain, tmp_path
     arbitrary point of the stream; the instant its file grows, i.e. while or right after it wrote a
     chunk): rosbags reads every message published up to 1 s before the kill, directly or after
     `bruce bag reindex`, and nothing else; bruce play's reader (mcap) agrees."""
-    from bruce_bringup.recorder import read_bag
+    from bruce_tools.recorder import read_bag
 
     prefix = f"/kill_test_{uuid.uuid4().hex[:12]}"
     js_topic, st_topic = f"{prefix}/joint_states", f"{prefix}/controller_status"
@@ -298,7 +298,7 @@ def test_record_refuses_an_existing_output(tmp_path):
     bag = tmp_path / "bag"
     bag.mkdir()
     (bag / "metadata.yaml").write_text("precious\n")
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.recorder", "-o", str(bag), "--duration", "0", "--quiet"],
+    out = subprocess.run([sys.executable, "-m", "bruce_tools.recorder", "-o", str(bag), "--duration", "0", "--quiet"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode != 0
     assert len(out.stderr.strip().splitlines()) == 1 and "already exists" in out.stderr, out.stderr
@@ -339,7 +339,7 @@ def test_every_crash_state_of_the_file_is_read_directly_or_after_reindex(tmp_pat
     read of such a file may refuse it, never return anything wrong)."""
     from mcap.reader import make_reader
 
-    from bruce_bringup.recorder import METADATA, BagWriter, TopicInfo, bag_main, schema_text
+    from bruce_tools.recorder import METADATA, BagWriter, TopicInfo, bag_main, schema_text
 
     n_chunks, per_chunk, tail = 4, 25, 50  # tail: Data End (13) + Footer (29) + magic (8) bytes
     w = BagWriter(tmp_path / "bag", chunk_period_s=float("inf"))
@@ -397,7 +397,7 @@ def test_every_crash_state_of_the_file_is_read_directly_or_after_reindex(tmp_pat
 def test_reindex_skips_a_corrupt_chunk_and_refuses_what_is_not_a_bag(tmp_path, capsys):
     from mcap.reader import make_reader
 
-    from bruce_bringup.recorder import BagWriter, TopicInfo, bag_main, schema_text
+    from bruce_tools.recorder import BagWriter, TopicInfo, bag_main, schema_text
 
     n_chunks, per_chunk = 3, 20
     w = BagWriter(tmp_path / "bag", chunk_period_s=float("inf"))

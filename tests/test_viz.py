@@ -256,7 +256,7 @@ def graph(tmp_path_factory):
             # The recorder (started first) finds new topics every DISCOVER_PERIOD_S; the viewers stop first. If the
             # tests were quicker than the viewers' start-up plus a discovery period, the latched topics would miss
             # the bag (seen once in CI): give the graph that long before stopping it.
-            from bruce_bringup.recorder import DISCOVER_PERIOD_S
+            from bruce_tools.recorder import DISCOVER_PERIOD_S
 
             time.sleep(max(0.0, t_start + VIEWER_STARTUP_S + 2 * DISCOVER_PERIOD_S - time.monotonic()))
             rs_code, rs_out = rs.stop()

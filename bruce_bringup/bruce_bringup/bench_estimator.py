@@ -51,7 +51,7 @@ def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dic
     import rclpy
     from rclpy.node import Node
 
-    from .monitor import TopicMonitor
+    from bruce_tools.monitor import TopicMonitor
 
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     specs = [node_spec("estimator", "bruce_estimator.node", params_dir, use_sim_time=True),

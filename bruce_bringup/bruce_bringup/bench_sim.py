@@ -60,7 +60,7 @@ def bench_lockstep(wall_seconds: float, params_dir=None, domain_id: int = 77, wa
     import rclpy
     from rclpy.node import Node
 
-    from .monitor import TopicMonitor
+    from bruce_tools.monitor import TopicMonitor
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     specs = [node_spec("hold", "bruce_bringup.hold_node", params_dir, use_sim_time=True),

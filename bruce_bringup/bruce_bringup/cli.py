@@ -111,8 +111,7 @@ def cmd_walk_demo(args) -> int:
     from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
-
-    from .monitor import TopicMonitor
+    from bruce_tools.monitor import TopicMonitor
 
     walk = not args.hold
     plan = (f"stand {args.stand:.0f} s, walk at {args.vx:.2f} m/s for {args.walk:.0f} s, stand again"
@@ -305,7 +304,7 @@ def _forward(target: str):
         import importlib
 
         module, func = target.split(":")
-        return getattr(importlib.import_module(f"bruce_bringup.{module}"), func)(args.rest)
+        return getattr(importlib.import_module(module if "." in module else f"bruce_bringup.{module}"), func)(args.rest)
     return run
 
 
@@ -421,13 +420,15 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--log-dir", type=Path, default=None)
     launch.set_defaults(func=cmd_launch)
 
-    for name, module, help_ in (("record", "recorder:record_main", "record topics into an MCAP bag (rosbag2 layout)"),
-                                ("play", "recorder:play_main", "replay a bag at its recorded timing"),
-                                ("bag", "recorder:bag_main", "bag tools: bruce bag reindex BAG (a killed recording)"),
+    for name, module, help_ in (("record", "bruce_tools.recorder:record_main",
+                                 "record topics into an MCAP bag (rosbag2 layout)"),
+                                ("play", "bruce_tools.recorder:play_main", "replay a bag at its recorded timing"),
+                                ("bag", "bruce_tools.recorder:bag_main",
+                                 "bag tools: bruce bag reindex BAG (a killed recording)"),
                                 ("chaos", "chaos:main", "faults and bad input injected into the graph: a table"),
                                 ("sweep", "sweep:sweep_main", "in-process scenarios from a YAML grid on a task engine"),
-                                ("teleop", "teleop:main", "keyboard teleoperation on /cmd_vel"),
-                                ("status", "status:main", "one-screen live view of the graph")):
+                                ("teleop", "bruce_tools.teleop:main", "keyboard teleoperation on /cmd_vel"),
+                                ("status", "bruce_tools.status:main", "one-screen live view of the graph")):
         sp = sub.add_parser(name, help=help_, add_help=False)
         sp.add_argument("rest", nargs=argparse.REMAINDER)
         sp.set_defaults(func=_forward(module))
@@ -473,10 +474,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-FORWARDED = {"record": "recorder:record_main", "play": "recorder:play_main", "bag": "recorder:bag_main",
-             "chaos": "chaos:main", "sweep": "sweep:sweep_main",
-             "teleop": "teleop:main",
-             "status": "status:main"}
+FORWARDED = {"record": "bruce_tools.recorder:record_main", "play": "bruce_tools.recorder:play_main",
+             "bag": "bruce_tools.recorder:bag_main", "chaos": "chaos:main", "sweep": "sweep:sweep_main",
+             "teleop": "bruce_tools.teleop:main", "status": "bruce_tools.status:main"}
 
 
 NUMERIC_LISTS = {"--cmd": 3, "--push": 4}  # options whose value is a list of numbers (may start with a minus)

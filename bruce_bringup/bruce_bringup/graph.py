@@ -159,5 +159,5 @@ def _with_recorder(specs: list, o: GraphOptions, sim_time: bool) -> list:
     """The recorder last in the stop order (first started): it records the controllers' last commands."""
     if o.record is None:
         return specs
-    return specs + [NodeSpec("record", "bruce_bringup.recorder", argv=["-o", str(o.record)]
+    return specs + [NodeSpec("record", "bruce_tools.recorder", argv=["-o", str(o.record)]
                              + (["--use-sim-time"] if sim_time else []))]

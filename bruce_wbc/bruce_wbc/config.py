@@ -39,7 +39,7 @@ WBC_PARAMS = Schema((
     Param("w_force", "float", 1e-4, "regularisation weight of the contact forces", min=0.0, max=1.0),
     Param("cop_w", "float", 0.0, "single stance: weight of the stance foot's centre of pressure at its sole centre "
           "(the LIPM's pivot, the planner's foothold), a soft task on the toe and heel normal forces [1/(N m)^2] "
-          "(0 = off: the CoP sits 1.1-1.3 cm behind the foothold; 1e5 pins it, README issue 16)", min=0.0, max=1e9),
+          "(0 = off: the CoP sits 1.1-1.3 cm behind the foothold; 1e5 pins it, docs/gait.md)", min=0.0, max=1e9),
     Param("friction", "float", 0.5, "friction coefficient of the pyramid (11)", min=0.01, max=2.0),
     Param("f_min", "float", 1.0, "normal force lower bound per stance contact point [N]", min=0.0, max=100.0),
     Param("f_max", "float", 100.0, "normal force upper bound per stance contact point [N]", min=1.0, max=1000.0),

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>bruce_tools</name>
+  <version>0.1.0</version>
+  <description>Operator tools: MCAP recorder and player (rosbag2 layout), keyboard/gamepad teleop, live status view.</description>
+  <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>bruce_msgs</exec_depend>
+  <exec_depend>bruce_common</exec_depend>
+  <exec_depend>bruce_planner</exec_depend>
+  <exec_depend>bruce_wbc</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
