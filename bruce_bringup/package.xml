@@ -3,7 +3,7 @@
 <package format="3">
   <name>bruce_bringup</name>
   <version>0.1.0</version>
-  <description>The bruce command line: launcher and graph profiles, bruce-control, scenarios, benchmarks.</description>
+  <description>Bringing the robot up: the launcher, the graph profiles, bruce-control and bruce-hold.</description>
   <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
@@ -15,8 +15,6 @@
   <exec_depend>bruce_planner</exec_depend>
   <exec_depend>bruce_wbc</exec_depend>
   <exec_depend>bruce_bear_driver</exec_depend>
-  <exec_depend>bruce_sysid</exec_depend>
-  <exec_depend>bruce_tools</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -13,11 +13,10 @@ setup(
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="BRUCE walking stack developers",
-    description="The bruce command line: launcher and graph profiles, bruce-control, scenarios, benchmarks.",
+    description="Bringing the robot up: launcher, graph profiles, bruce-control, bruce-hold.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "bruce = bruce_bringup.cli:main",
             "bruce-hold = bruce_bringup.hold_node:main",
             "bruce-control = bruce_bringup.control_container:main",
         ],

@@ -11,7 +11,7 @@ VENV="${BRUCE_VENV:-$ROOT/.venv}"
 STAMPS="$VENV/.bruce-stamps"
 PYTHON="${PYTHON:-python3}"
 PY_PACKAGES=(bruce_common bruce_description bruce_sim bruce_estimator bruce_planner bruce_wbc bruce_bear_driver bruce_sysid bruce_tools
-  bruce_bringup bruce_viz)
+  bruce_bringup bruce_experiments bruce_viz)
 
 say() { printf '[setup %5ss] %s\n' "$SECONDS" "$*"; }
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
@@ -75,6 +75,12 @@ if ! fresh packages "$pkg_hash"; then
   mkdir -p "$VENV/build"
   "$VENV/bin/python" -m pip install --quiet --no-deps --no-build-isolation "${args[@]}" \
     > "$VENV/build/pip-editable.log" 2>&1 || { cat "$VENV/build/pip-editable.log"; exit 1; }
+  # a venv made before the `bruce` script moved from bruce_bringup to bruce_experiments: pip removed the old
+  # bruce_bringup's script after installing the new one
+  if [ ! -x "$VENV/bin/bruce" ]; then
+    "$VENV/bin/python" -m pip install --quiet --no-deps --no-build-isolation -e "$ROOT/bruce_experiments" \
+      >> "$VENV/build/pip-editable.log" 2>&1 || { cat "$VENV/build/pip-editable.log"; exit 1; }
+  fi
   stamp packages "$pkg_hash"
 fi
 

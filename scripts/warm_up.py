@@ -9,9 +9,9 @@ import time
 
 def main() -> int:
     t0 = time.perf_counter()
-    from bruce_bringup.inproc import InprocRunner
     from bruce_common import fastmath
     from bruce_estimator import kernels as est_kernels
+    from bruce_experiments.inproc import InprocRunner
     from bruce_wbc import kernels as wbc_kernels
 
     fastmath.warm_up()

@@ -45,7 +45,7 @@ def _write_bag(path, n=300):
 
 
 def test_plot_from_a_bag(tmp_path):
-    from bruce_bringup.bagplot import plot_bag
+    from bruce_experiments.bagplot import plot_bag
 
     bag = tmp_path / "b.mcap"
     _write_bag(bag)
@@ -56,7 +56,7 @@ def test_plot_from_a_bag(tmp_path):
 
 
 def test_video_from_a_bag(tmp_path):
-    from bruce_bringup.bagplot import video_from_bag
+    from bruce_experiments.bagplot import video_from_bag
     from bruce_sim.render import RenderUnavailable
 
     bag = tmp_path / "b.mcap"

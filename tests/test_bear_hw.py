@@ -25,7 +25,7 @@ FRAME_PERIOD_S = 0.001  # the sensing board's 1 kHz
 
 def test_stack_stands_on_the_fake_bus_with_1_percent_corrupted_replies():
     from bruce_bear_driver.fake_hw import attach
-    from bruce_bringup.inproc import InprocRunner
+    from bruce_experiments.inproc import InprocRunner
 
     runner = InprocRunner()
     # the fake answers from a Python thread of this process: a real chain's 2 ms would measure the load

@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from bruce_bringup.cli import build_parser, join_numeric_options
-from bruce_bringup.scenario import parse_cmd, parse_push
+from bruce_experiments.cli import build_parser, join_numeric_options
+from bruce_experiments.scenario import parse_cmd, parse_push
 
 
 @pytest.mark.parametrize("argv", [
@@ -28,7 +28,7 @@ def test_other_options_are_left_alone():
 
 
 def test_a_scenario_with_a_negative_command_runs(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "scenario", "--inproc", "--duration", "0.6",
+    out = subprocess.run([sys.executable, "-m", "bruce_experiments.cli", "scenario", "--inproc", "--duration", "0.6",
                           "--walk-at", "0.1", "--cmd", "-0.1", "0", "0", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -41,7 +41,7 @@ def test_sweep_options_reach_the_sweeps(monkeypatch, tmp_path):
     leaves DIR/meta.json (what was measured where) beside its JSON."""
     import json
 
-    from bruce_bringup import bench_robustness, calibrate, cli
+    from bruce_experiments import bench_robustness, calibrate, cli
 
     seen = {}
     monkeypatch.setattr(bench_robustness, "run", lambda out, **kw: seen.setdefault("bench", kw))
@@ -59,6 +59,6 @@ def test_sweep_options_reach_the_sweeps(monkeypatch, tmp_path):
 
 
 def test_bruce_sweep_is_a_command():
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "sweep", "--help"],
+    out = subprocess.run([sys.executable, "-m", "bruce_experiments.cli", "sweep", "--help"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--workers" in out.stdout and "--address" in out.stdout, out.stderr

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from bruce_bringup.inproc import InprocRunner
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE
+from bruce_experiments.inproc import InprocRunner
 from bruce_wbc import modes
 
 

@@ -1,9 +1,9 @@
 """Faults and bad input injected into the running graph (issue 15): the robot stays safe, nothing is hidden.
-The same injections as `bruce chaos` (bruce_bringup.chaos), with their pass criteria."""
+The same injections as `bruce chaos` (bruce_experiments.chaos), with their pass criteria."""
 
 import pytest
 
-from bruce_bringup import chaos
+from bruce_experiments import chaos
 
 from .conftest import PARAMS
 
@@ -65,7 +65,7 @@ def test_a_lockstep_result_does_not_depend_on_the_machines_load(ros_domain, tmp_
 
     import numpy as np
 
-    from bruce_bringup.scenario import Scenario, run_graph
+    from bruce_experiments.scenario import Scenario, run_graph
 
     sc = Scenario(duration=2.0, walk_at=None)
     runs = []

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bruce_bringup.gaitdiag import GaitDiagnostics
+from bruce_experiments.gaitdiag import GaitDiagnostics
 
 OMEGA, T, DT = 5.2, 0.22, 0.002
 

@@ -13,7 +13,7 @@ from numba.core.registry import CPUDispatcher
 from bruce_common import fastmath
 from bruce_estimator import kernels as EK
 from bruce_wbc import kernels as WK
-from bruce_bringup.inproc import InprocRunner
+from bruce_experiments.inproc import InprocRunner
 from bruce_estimator.core import EstimatorSample
 
 def signatures():

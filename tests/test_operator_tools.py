@@ -88,7 +88,7 @@ def test_launch_fake_hw_profile_runs_the_driver_graph(ros_domain, rclpy_node, tm
     rclpy_node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, reliable_qos(10))
     # the launcher's output goes to a file: a pipe read only at the end can fill and block the launcher
     log = open(tmp_path / "launch.log", "w")  # noqa: SIM115 - closed in finally
-    proc = subprocess.Popen([sys.executable, "-m", "bruce_bringup.cli", "launch", "fake-hw", "--hold",
+    proc = subprocess.Popen([sys.executable, "-m", "bruce_experiments.cli", "launch", "fake-hw", "--hold",
                              "--fake-dir", str(tmp_path / "fake"), "--duration", "120"],
                             stdout=log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:

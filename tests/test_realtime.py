@@ -4,8 +4,8 @@ the robot moved forward. The figures of this run (latency, late commands, CPU) a
 
 import pytest
 
-from bruce_bringup.drive import drive
 from bruce_bringup.graph import GraphOptions, graph_specs
+from bruce_experiments.drive import drive
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from bruce_bringup.scenario import Push, Scenario, metrics, plot_fig4, run_graph, run_inproc
+from bruce_experiments.scenario import Push, Scenario, metrics, plot_fig4, run_graph, run_inproc
 
 VEL_TOL = 0.05  # [m/s] after calibration (issue 7)
 YAW_TOL = 0.05  # [rad/s] (measured mean over the seeds <= 0.018, one run <= 0.04)
@@ -123,8 +123,8 @@ def test_graph_stand_walk_stand_damp_on_command(ros_domain, tmp_path):
 @pytest.mark.slow
 def test_velocity_calibration_in_the_params_is_current():
     """`bruce calibrate` re-measured: the calibration in params/planner.yaml is within 15 %."""
-    from bruce_bringup.calibrate import measure
     from bruce_common.params import load_node_params
+    from bruce_experiments.calibrate import measure
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)

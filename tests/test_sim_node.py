@@ -169,7 +169,7 @@ def test_main_job_tour_with_pushes_on_the_full_graph(ros_domain, tmp_path):
     pushes on the full graph, recorded; summary, metrics, plot and bag at the end."""
     import json
 
-    out = subprocess.run([sys.executable, "-m", "bruce_bringup.cli", "demo", "--out", str(tmp_path), "--no-video"],
+    out = subprocess.run([sys.executable, "-m", "bruce_experiments.cli", "demo", "--out", str(tmp_path), "--no-video"],
                          capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert "bruce demo summary:" in out.stdout and "upright" in out.stdout

@@ -1,4 +1,4 @@
-"""The sweep layer (bruce_bringup.sweep on Dask distributed): tiny grids, local workers.
+"""The sweep layer (bruce_experiments.sweep on Dask distributed): tiny grids, local workers.
 
 Identical push-grid results with 1 and 2 workers; results in the cells' order whatever the order they
 finish in; set-up once per worker; a failing cell (an exception inside a scenario, a dying worker)
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from bruce_bringup import bench_robustness, sweep
+from bruce_experiments import bench_robustness, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 # short push walks: stand 0.5 s, walk, push at the first touchdown after 1.2 s, survive 1.0 s; the LIPM
@@ -179,7 +179,7 @@ def test_a_sweep_runs_on_a_cluster_by_address(tmp_path):
 
 DRIVER = textwrap.dedent("""
     import os, sys, time
-    from bruce_bringup import sweep
+    from bruce_experiments import sweep
 
     def block(marker, seconds):
         open(os.path.join(marker, str(os.getpid())), "w").close()

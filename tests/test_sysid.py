@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from bruce_bringup import sysid_demo
 from bruce_description import model as desc
+from bruce_experiments import sysid_demo
 from bruce_sysid import core, floating
 
 

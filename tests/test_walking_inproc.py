@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bruce_bringup.inproc import InprocRunner
+from bruce_experiments.inproc import InprocRunner
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ nodes in one process (a component container), the estimate and the plan handed o
 Each node keeps its name, its parameters (pass the three parameter files), its topics, services and
 diagnostics; /robot_state and /footstep_plan are still published, for tools and other nodes. What the
 container removes is DDS on the control loop: per joint-state sample the tick is the in-process runner's
-(bruce_bringup.inproc), in the same order and on the same objects:
+(bruce_experiments.inproc), in the same order and on the same objects:
 
     estimate -> WBC tick (on the latest plan) -> /joint_commands -> replan (when due, at replan_rate_hz of
     the robot's time; the next tick follows it) -> /footstep_plan -> /robot_state

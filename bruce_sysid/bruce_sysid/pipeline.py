@@ -3,7 +3,7 @@
   fit   identify from a recorded bag of the hung real robot (/joint_states: position, velocity, effort),
         validate on held-out data, write the identified model and the report (`bruce sysid fit`)
 
-and the pieces `bruce sysid run` (bruce_bringup.sysid_demo, on a simulated true robot) shares with it:
+and the pieces `bruce sysid run` (bruce_experiments.sysid_demo, on a simulated true robot) shares with it:
 the held-out evaluation, the identified and true model files.
 """
 

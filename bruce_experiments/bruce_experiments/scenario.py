@@ -199,13 +199,12 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
+    from bruce_bringup.graph import GraphOptions, graph_specs
+    from bruce_bringup.launcher import Launcher
     from bruce_common.ros_runtime import reliable_qos
     from bruce_description import model as desc
     from bruce_msgs.msg import ControllerStatus, FootstepPlan, RobotState
     from bruce_msgs.srv import ApplyPush, SetMode, StepSim
-
-    from .graph import GraphOptions, graph_specs
-    from .launcher import Launcher
 
     model = {"model_file": sc.model_file} if sc.model_file else {}
     # the sim starts paused: this probe resumes it once it hears the controller and the ground truth, so it
@@ -440,7 +439,7 @@ def metrics(sc: Scenario, s: Series) -> dict:
         "est_vel_err_rms_mps": float(np.sqrt(np.mean(np.square(s.est_vel_err)))) if s.est_vel_err else None,
         "est_com_err_m_max": float(max(s.est_com_err)) if s.est_com_err else None,
         "modes": s.modes,
-        "gait": s.gait_summary or None,  # in-process only: bruce_bringup.gaitdiag
+        "gait": s.gait_summary or None,  # in-process only: bruce_experiments.gaitdiag
         "t_star_at_bound_fraction": s.gait_summary.get("t_star_at_bound_fraction") if s.gait_summary else None,
         "gait_steps": s.gait_steps or None,
         "scenario": {k: v for k, v in asdict(sc).items()},

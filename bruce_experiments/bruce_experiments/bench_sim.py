@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from bruce_bringup.hold_node import hold_command
+from bruce_bringup.launcher import Launcher, node_spec
 from bruce_common.params import load_node_params
-
-from .hold_node import hold_command
-from .launcher import Launcher, node_spec
 
 
 def percentiles(samples_us) -> dict:

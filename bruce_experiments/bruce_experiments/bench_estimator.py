@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from bruce_bringup.hold_node import hold_command
+from bruce_bringup.launcher import Launcher, node_spec
 from bruce_common.params import load_node_params
 
 from .bench_sim import percentiles
-from .hold_node import hold_command
-from .launcher import Launcher, node_spec
 
 TARGET_P99_US = 100.0  # issue 14: the estimator update, the message conversion included
 

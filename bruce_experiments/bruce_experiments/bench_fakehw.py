@@ -1,6 +1,6 @@
 """`bruce bench fakehw`: the hardware path in real time (issue 14.5). `bruce launch fake-hw` (the BEAR driver and
 the sensing-board node on the MuJoCo fake robot behind a fake BEAR chain on ptys, bruce-control beside them) under
-the scripted user of `bruce_bringup.drive`: STANDING for ``stand_s``, then WALKING on /cmd_vel at ``cmd`` for
+the scripted user of `bruce_experiments.drive`: STANDING for ``stand_s``, then WALKING on /cmd_vel at ``cmd`` for
 ``walk_s``. DIR/fakehw.json: whether it stood, walked and fell, the distance on /odom, the modes, dead nodes."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from pathlib import Path
 
 
 def run(out: Path, stand_s: float = 30.0, walk_s: float = 20.0, cmd=(0.2, 0.0, 0.0), params_dir=None) -> dict:
+    from bruce_bringup.graph import GraphOptions, graph_specs
     from bruce_common.rosenv import apply_ros_env_defaults
 
     from .drive import drive
-    from .graph import GraphOptions, graph_specs
 
     apply_ros_env_defaults()
     out.mkdir(parents=True, exist_ok=True)

@@ -140,7 +140,7 @@ def role_main(argv) -> int:
 def _case(type_name: str, executor: str, qos: str, rate: float, seconds: float) -> dict:
     args = ["--type", type_name, "--executor", executor, "--qos", qos, "--rate", str(rate), "--seconds",
             str(seconds)]
-    cmd = [sys.executable, "-m", "bruce_bringup.bench_ros"]
+    cmd = [sys.executable, "-m", "bruce_experiments.bench_ros"]
     env = dict(os.environ)
     sub = subprocess.Popen(cmd + ["sub"] + args, stdout=subprocess.PIPE, text=True, env=env)
     time.sleep(0.2 + seconds / 2)  # the receiver measures its idle cost first

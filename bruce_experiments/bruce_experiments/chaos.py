@@ -45,11 +45,10 @@ class Graph:
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
 
+        from bruce_bringup.graph import GraphOptions, graph_specs
+        from bruce_bringup.launcher import Launcher
         from bruce_common.ros_runtime import reliable_qos
         from bruce_msgs.msg import ControllerStatus
-
-        from .graph import GraphOptions, graph_specs
-        from .launcher import Launcher
 
         o = GraphOptions(lockstep=lockstep, compose=compose, **opts)
         if hasattr(o, "state_publisher"):

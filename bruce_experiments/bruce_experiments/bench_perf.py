@@ -90,12 +90,11 @@ def _measure(lockstep: bool, rate: float, seconds: float, params_dir, log_dir: P
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
+    from bruce_bringup.graph import GraphOptions, graph_specs
+    from bruce_bringup.launcher import Launcher
     from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import ApplyPush, SetMode
-
-    from .graph import GraphOptions, graph_specs
-    from .launcher import Launcher
 
     opts = GraphOptions(params=params_dir, lockstep=lockstep, extra_ros_args=["-p", f"control_rate_hz:={rate}"])
     launcher = Launcher(graph_specs(opts), log_dir=log_dir, quiet=True)

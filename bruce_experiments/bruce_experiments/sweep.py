@@ -76,7 +76,7 @@ PROGRESS_INTERVAL_S = 2.0  # progress lines at most this often when stderr is no
 PROGRESS_BAR_CELLS = 24  # characters of the progress bar
 OVERHEAD_TASKS = 300  # no-op tasks of the overhead measurement
 OVERHEAD_ROUND_TRIPS = 50  # one-at-a-time tasks of the overhead measurement
-WARM_UP = "bruce_bringup.sweep:warm_up_stack"  # per-worker set-up of the stack's sweeps
+WARM_UP = "bruce_experiments.sweep:warm_up_stack"  # per-worker set-up of the stack's sweeps
 WARM_UP_TICKS = 5  # control ticks of the warm-up runner (loads the kernels of the tick)
 EXIT_INTERRUPTED = 130  # the shell's code for a SIGINT
 

@@ -9,7 +9,7 @@ beside what the LIPM with the same planner allows.
 Writes DIR/robustness.json, DIR/robustness.md (the table) and DIR/robustness.png (the push grid as
 heatmaps: the recoverable impulse, and its ratio to the LIPM bound).
 
-Every cell is one task of bruce_bringup.sweep (local workers, default the cores, or a cluster by
+Every cell is one task of bruce_experiments.sweep (local workers, default the cores, or a cluster by
 address): a bisection is a chain of dependent walks, so each (direction, phase) bisection is one
 task, the slats bisection another; each LIPM bound and each rung of a ladder is a task of its own (a
 ladder's result is its highest rung with every lower rung walked, as when it was walked in order).

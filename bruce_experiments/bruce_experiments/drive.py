@@ -43,11 +43,10 @@ def drive(specs, stand_s: float = 10.0, walk_s: float = 20.0, cmd=(0.2, 0.0, 0.0
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
+    from bruce_bringup.launcher import Launcher
     from bruce_common.ros_runtime import reliable_qos
     from bruce_msgs.msg import ControllerStatus
     from bruce_msgs.srv import SetMode
-
-    from .launcher import Launcher
 
     res = DriveResult()
     launcher = Launcher(specs, log_dir=log_dir, quiet=True)

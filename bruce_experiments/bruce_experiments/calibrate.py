@@ -3,7 +3,7 @@
 Walks in-process with the calibration switched off (planned = command) at a few commands
 per axis, fits measured = a + b * planned per axis by least squares and prints the
 parameters that invert it: vel_scale = 1 / b, vel_offset = -a / b (put them in
-params/planner.yaml). Each walk is one task of bruce_bringup.sweep (local workers, default the
+params/planner.yaml). Each walk is one task of bruce_experiments.sweep (local workers, default the
 cores, or a cluster by address). The whole-body robot does not walk exactly the LIPM's speed (the
 paper needs such an offset too).
 """

@@ -30,14 +30,13 @@ import sys
 import time
 from pathlib import Path
 
+from bruce_bringup.launcher import Launcher
 from bruce_common.rosenv import apply_ros_env_defaults
-
-from .launcher import Launcher
 
 
 def _graph_options(args, lockstep: bool, profile: str = "sim"):
     """The launch profile's graph options from the command line (bruce_bringup.graph)."""
-    from .graph import GraphOptions
+    from bruce_bringup.graph import GraphOptions
 
     return GraphOptions(profile=profile, params=args.params, lockstep=lockstep, hold=getattr(args, "hold", False),
                         record=getattr(args, "record", None), namespace=getattr(args, "namespace", None),
@@ -49,7 +48,7 @@ def _graph_options(args, lockstep: bool, profile: str = "sim"):
 
 
 def _graph_specs(args, lockstep: bool, profile: str = "sim") -> list:
-    from .graph import graph_specs
+    from bruce_bringup.graph import graph_specs
 
     return graph_specs(_graph_options(args, lockstep, profile))
 
@@ -268,7 +267,7 @@ def cmd_bench(args) -> int:
 
     module, call = BENCHES[args.what]
     t0 = time.time()
-    call(importlib.import_module(f"bruce_bringup.{module}"), args, Path(args.out))
+    call(importlib.import_module(f"bruce_experiments.{module}"), args, Path(args.out))
     _write_bench_meta(Path(args.out), args.what, t0)
     return 0
 
@@ -304,7 +303,8 @@ def _forward(target: str):
         import importlib
 
         module, func = target.split(":")
-        return getattr(importlib.import_module(module if "." in module else f"bruce_bringup.{module}"), func)(args.rest)
+        full = module if "." in module else f"bruce_experiments.{module}"
+        return getattr(importlib.import_module(full), func)(args.rest)
     return run
 
 
@@ -334,7 +334,7 @@ def cmd_calibrate(args) -> int:
 
 
 def _sweep_options(p) -> None:
-    """Where a sweep's cells run (bruce_bringup.sweep): N local workers, or a running Dask cluster."""
+    """Where a sweep's cells run (bruce_experiments.sweep): N local workers, or a running Dask cluster."""
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None, help="local sweep workers (default: the usable cores)")
     g.add_argument("--address", default=None, help="a Dask scheduler (tcp://host:8786) to run the cells on")

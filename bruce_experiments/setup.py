@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = "bruce_experiments"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="BRUCE walking stack developers",
+    description="The bruce command line: scenarios, in-process runner, benchmarks, calibration, sweeps, chaos.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "bruce = bruce_experiments.cli:main",
+        ],
+    },
+)
