@@ -4,7 +4,6 @@ bruce_bear_driver:
     cpu_affinity: [0]  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
-    trace_file: ""  # write a wall-clock trace of the control loop's events (the sim, bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
     port: "/dev/ttyUSB0"  # serial device of the RS-485 dongle
     baud: 8000000  # bus baud rate
     port_wait_s: 10.0  # wait this long for the serial device to appear [s]

@@ -4,7 +4,6 @@ bruce_estimator:
     cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
-    trace_file: ""  # write a wall-clock trace of the control loop's events (the sim, bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
     model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     orientation_gain: 0.5  # accelerometer correction of the attitude [1/s] (time constant of the tilt convergence = 1/gain)
     gyro_bias_gain: 0.05  # integral gain of the gyro-bias estimate [1/s^2]

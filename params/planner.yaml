@@ -4,7 +4,6 @@ bruce_planner:
     cpu_affinity: []  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 0  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
-    trace_file: ""  # write a wall-clock trace of the control loop's events (the sim, bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
     n_steps: 3  # preview steps N_s (the paper: 3 works best)
     w_b: [100.0, 100.0]  # DCM-offset weight W_b (x, y), Table I
     w_l: [1.0, 1.0]  # step weight W_l (x, y), Table I

@@ -4,7 +4,7 @@ bruce_sim:
     cpu_affinity: [0]  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 50  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
-    trace_file: ""  # write a wall-clock trace of the control loop's events (the sim, bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
+    trace_file: ""  # write a wall-clock trace of the control loop's events to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
     physics_dt: 0.0005  # physics step [s]
     clock_rate_hz: 100.0  # /clock publish rate [Hz] (the nodes stamp their outputs with the state's time; /clock serves timers, watchdogs and tools, and each message costs every use_sim_time node)
     time_mode: "realtime"  # realtime: paced to the wall clock; lockstep: waits for the command of each tick

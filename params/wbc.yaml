@@ -4,7 +4,7 @@ bruce_wbc:
     cpu_affinity: [1]  # pin every thread of this process to these CPUs ([] = no pinning)
     sched_fifo_priority: 50  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
-    trace_file: ""  # write a wall-clock trace of the control loop's events (the sim, bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
+    trace_file: ""  # write a wall-clock trace of the control loop's events to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
     lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
     lin_kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]
     lin_kd: [5.0, 5.0, 10.0]  # linear momentum Kd on the CoM velocity [1/s]

@@ -24,6 +24,7 @@ import numpy as np
 
 from bruce_common.timing import (
     CTRL_CMD,
+    CTRL_CONTACTS,
     CTRL_END,
     CTRL_IMU,
     CTRL_JOINTS,
@@ -38,7 +39,6 @@ from bruce_common.timing import (
 
 SEGMENTS = ("to_ctrl", "compute", "to_sim")
 CAUSES = ("gc", "report", "control_behind", "sim_busy", "stall")
-STALL_MS = 1.0  # a gap this long with nothing of ours running on the side that was due to act: the machine's
 
 
 def _spans(z, start: int, end: int) -> np.ndarray:
@@ -57,7 +57,7 @@ def _overlaps(spans: np.ndarray, a: float, b: float) -> bool:
     return bool(spans.size) and bool(np.any((spans[:, 0] < b) & (spans[:, 1] > a)))
 
 
-def _cause(k, pub, js, cmd, recv, ctrl_t, ctrl_first_after, sim_ticks, gc, jobs) -> str:
+def _cause(k, pub, cmd, recv, ctrl_t, busy_after, sim_ticks, gc, jobs) -> str:
     """What held tick k back (the first that applies): a garbage collection or a report (housekeeping job) of
     either process inside its latency; bruce-control still on an earlier tick when its sensors came; the sim
     running the next tick's physics before it took the command; else a stall (a gap with nothing of ours
@@ -68,7 +68,7 @@ def _cause(k, pub, js, cmd, recv, ctrl_t, ctrl_first_after, sim_ticks, gc, jobs)
     if any(_overlaps(j, a, b) for j in jobs):
         return "report"
     i = np.searchsorted(ctrl_t, a)  # the control's last event before the sensors: still working on a tick?
-    if i > 0 and ctrl_first_after[i - 1]:
+    if i > 0 and busy_after[i - 1]:
         return "control_behind"
     if np.any((sim_ticks > cmd[k]) & (sim_ticks < b)):
         return "sim_busy"
@@ -98,12 +98,13 @@ def analyse(sim_path: str, ctrl_path: str, over_ms: float) -> dict:
     c = np.load(ctrl_path)
     order = np.argsort(c["t"], kind="stable")
     ctrl_t, ctrl_code = c["t"][order], c["code"][order]
-    # an event after which bruce-control is still busy: anything but a finished tick or report
-    busy_after = ~np.isin(ctrl_code, (CTRL_END, JOB_END, GC_END, CTRL_IMU))
+    # an event after which bruce-control is still busy: anything but a finished tick, report or collection, or
+    # the arrival of this tick's own IMU or foot switches (published just before its joint state)
+    busy_after = ~np.isin(ctrl_code, (CTRL_END, JOB_END, GC_END, CTRL_IMU, CTRL_CONTACTS))
     sim_ticks = z["t"][dl]
     gc = [_spans(z, GC_START, GC_END), _spans(c, GC_START, GC_END)]
     jobs = [_spans(z, JOB_START, JOB_END), _spans(c, JOB_START, JOB_END)]
-    causes = [_cause(k, pub, js, cmd, recv, ctrl_t, busy_after, sim_ticks, gc, jobs)
+    causes = [_cause(k, pub, cmd, recv, ctrl_t, busy_after, sim_ticks, gc, jobs)
               for k, o in zip(keys, over) if o]
 
     def stats(x):

@@ -193,7 +193,7 @@ def test_an_empty_list_default_is_declared_with_its_element_type(ros_domain):
         assert declare_and_load(given, REALTIME_PARAMS)["cpu_affinity"] == [0, 1]
         bare = rclpy.create_node("affinity_default", context=ctx)
         assert declare_and_load(bare, REALTIME_PARAMS) == {"cpu_affinity": [], "sched_fifo_priority": 0,
-                                                          "lock_memory": False, "trace_file": ""}
+                                                          "lock_memory": False}
         given.destroy_node()
         bare.destroy_node()
     finally:

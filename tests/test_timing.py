@@ -50,7 +50,7 @@ def test_a_report_waits_for_a_tick_with_room_for_it_and_the_backstop_runs_it_whe
     assert hk.run_one()  # its cost is unknown (0) the first time: it runs and is measured (1 ms)
     clock.t = 2.0
     assert not hk.run_one(deadline=clock.t + 0.0005)  # due, but 1 ms does not fit in 0.5 ms of slack
-    assert hk.deferred == 1 and len(ran) == 1
+    assert len(ran) == 1
     assert hk.run_one(deadline=clock.t + 0.002)  # the next tick with room runs it
     assert len(ran) == 2
     clock.t = 2.51 + hk.grace_s + 0.01  # overdue by more than the grace: no tick had room (or none came)
@@ -64,9 +64,9 @@ def test_the_cost_estimate_forgets_one_slow_run():
     hk.run_one()
     job = hk.jobs[0]
     assert job[3] == pytest.approx(0.002)
-    for _ in range(60):  # later runs are fast: the estimate decays towards them
+    job[1] = lambda: None  # later runs are fast: the estimate decays towards them
+    for _ in range(60):
         clock.t = job[2]
-        hk.jobs[0][1] = lambda: None
         hk.run_one()
     assert job[3] < 0.002 * Housekeeping.COST_DECAY ** 50
 

@@ -28,7 +28,6 @@ from bruce_common.timing import CTRL_END, Housekeeping
 
 NAME = "bruce_control"
 SLACK_USE = 0.9  # reports may use the control period up to this fraction of it after the tick's input came
-HOUSEKEEPING_BACKSTOP_HZ = 4.0  # no ticks (a stalled sensor stream): the reports still go out (<= 0.5 s late)
 
 
 class ControlContainer:
@@ -43,8 +42,7 @@ class ControlContainer:
         self.est = EstimatorNode(composed=True, housekeeping=self.housekeeping)
         self.planner = PlannerNode(state_topic=False, housekeeping=self.housekeeping)
         self.wbc = WbcNode(state_topic=False, housekeeping=self.housekeeping)
-        self.wbc.node.create_timer(1.0 / HOUSEKEEPING_BACKSTOP_HZ, self.housekeeping.backstop,
-                                   clock=ros_runtime.steady_clock())
+        self.housekeeping.start_backstop(self.wbc.node)  # no ticks (a stalled sensor stream): reports still go out
         self._walking = modes.WALKING
         self.period = 1.0 / self.wbc.p["control_rate_hz"]
         self.est.on_estimate = self.on_estimate

@@ -257,7 +257,7 @@ SHARED_PARAMS = (CONTROL_RATE, *REACH_PARAMS)
 FIFO_PRIORITY = 50  # the control loop's SCHED_FIFO priority where it is on by default (ros2_control's default too)
 
 
-def realtime_params(cpus: tuple = (), fifo: int = 0) -> tuple:
+def realtime_params(cpus: tuple = (), fifo: int = 0, trace: bool = False) -> tuple:
     """The real-time parameters of a process's root node, its default CPUs ``cpus`` and SCHED_FIFO priority
     ``fifo``. The graph's defaults are for the robot's 2-core computer: the robot's side (sim or BEAR driver)
     on CPU 0, bruce-control on CPU 1 (measured here, real-time graph walking at 500 Hz: sensor-to-command
@@ -265,7 +265,8 @@ def realtime_params(cpus: tuple = (), fifo: int = 0) -> tuple:
     under SCHED_FIFO (real time, 500 Hz, session 7: p99 1.6-5.2 ms and no fall in 9 runs with it, 2.3-31 ms and
     1 fall in 11 without; README *Real time on two cores*). A CPU the process may not
     use, or a priority the system refuses (no rtprio limit, no CAP_SYS_NICE), is a warning at start-up and the
-    process runs unpinned or on the normal scheduler."""
+    process runs unpinned or on the normal scheduler. ``trace``: the process's loop writes an event trace
+    (``trace_file``: the sim and bruce-control)."""
     return (Param("cpu_affinity", "int_array", list(cpus), "pin every thread of this process to these CPUs "
                   "([] = no pinning)", min=0, max=1023),
             Param("sched_fifo_priority", "int", int(fifo), "run every thread of this process under SCHED_FIFO at "
@@ -273,8 +274,8 @@ def realtime_params(cpus: tuple = (), fifo: int = 0) -> tuple:
                   "and the normal scheduler)", min=0, max=99),
             Param("lock_memory", "bool", False, "mlockall the process's memory at start-up (no page fault in the "
                   "loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)"),
-            Param("trace_file", "str", "", "write a wall-clock trace of the control loop's events (the sim, "
-                  "bruce-control) to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)"))
+            *((Param("trace_file", "str", "", "write a wall-clock trace of the control loop's events to this .npz "
+                     "at shutdown ('' = off; read by scripts/trace_latency.py)"),) if trace else ()))
 
 
 REALTIME_PARAMS = realtime_params()  # unpinned

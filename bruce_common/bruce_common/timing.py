@@ -117,9 +117,7 @@ class LatencyHistogram:
         self.max = 0.0
 
     def add(self, latency_s: float) -> None:
-        i = int(latency_s / self.bin_s)
-        last = self.counts.shape[0] - 1
-        self.counts[i if 0 <= i < last else (0 if i < 0 else last)] += 1
+        self.counts[min(max(int(latency_s / self.bin_s), 0), self.counts.shape[0] - 1)] += 1
         self.n += 1
         if latency_s > self.max:
             self.max = latency_s
@@ -154,6 +152,7 @@ class Housekeeping:
     together and, landing before a tick's sensors, held that tick's estimate back by 1.2-1.5 ms once a second."""
 
     COST_DECAY = 0.9  # per run: a job's cost estimate forgets a slow run (cold caches, a stall) this fast
+    BACKSTOP_HZ = 4.0  # the backstop timer's rate: without ticks a report goes out grace_s + 0.25 s late at most
 
     def __init__(self, node=None, clock=None, grace_s: float = 0.25):
         self.node = node
@@ -161,8 +160,6 @@ class Housekeeping:
         self.clock = clock or time.perf_counter
         self.jobs: list[list] = []  # [period_s, fn, next_due, cost_s]
         self.trace = None  # an EventTrace: JOB_START / JOB_END per job run
-        self.runs = 0
-        self.deferred = 0  # calls that found a job due but no room for it before the deadline
 
     def every(self, period_s: float, fn) -> None:
         if self.node is not None:
@@ -184,23 +181,24 @@ class Housekeeping:
         if self.trace is not None:
             self.trace.mark(JOB_END, i, t)
         job[3] = max(t - now, job[3] * self.COST_DECAY)
-        self.runs += 1
 
     def run_one(self, deadline: float = math.inf) -> bool:
         """The most overdue due job that fits before ``deadline`` (a ``clock()`` time), if any (True if one ran)."""
         now = self.clock()
-        best, late, waiting = -1, 0.0, False
+        best, late = -1, 0.0
         for i, job in enumerate(self.jobs):
-            if now >= job[2]:
-                if now + job[3] > deadline:
-                    waiting = True
-                elif now - job[2] >= late:
-                    best, late = i, now - job[2]
+            if now >= job[2] and now + job[3] <= deadline and now - job[2] >= late:
+                best, late = i, now - job[2]
         if best < 0:
-            self.deferred += waiting
             return False
         self._run(best, now)
         return True
+
+    def start_backstop(self, node) -> None:
+        """The backstop as a steady-clock timer of ``node`` (the process's root node)."""
+        from .ros_runtime import steady_clock
+
+        node.create_timer(1.0 / self.BACKSTOP_HZ, self.backstop, clock=steady_clock())
 
     def backstop(self) -> None:
         """Every job overdue by more than ``grace_s`` (the ticks that would have run it did not come)."""
@@ -212,8 +210,8 @@ class Housekeeping:
 
 class Rolling:
     """The last ``n`` samples of a per-tick figure in a preallocated numpy ring: ``append(x)`` (no allocation) and
-    ``percentiles(*q)`` (one sort of at most ``n`` values). A deque turned into an array for each report cost the
-    reports 0.4-0.9 ms in the 500 Hz graph (real time, ``scripts/trace_latency.py``)."""
+    ``percentiles(*q)`` (one sort of at most ``n`` values, no copy of a deque into an array first). The sort itself
+    costs about 0.2 ms in the running 500 Hz graph (real time): a report that runs often should not do it."""
 
     def __init__(self, n: int):
         import numpy as np

@@ -6,7 +6,7 @@ NODE_NAME = "bruce_sim"
 TERRAINS = ("flat", "slats", "slope", "soft", "sliding")
 
 SIM_PARAMS = (
-    *realtime_params((0,), FIFO_PRIORITY),
+    *realtime_params((0,), FIFO_PRIORITY, trace=True),
     # time
     Param("physics_dt", "float", 0.0005, "physics step [s]", min=1e-5, max=0.005),
     CONTROL_RATE,  # sensors published and one control period simulated per tick

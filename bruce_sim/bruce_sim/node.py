@@ -38,7 +38,6 @@ from .physics import SimPhysics
 
 STAMP_TOLERANCE_S = 1e-6  # stamps within this of a tick time are that tick (nanosecond rounding)
 PUBLISH_TIMES_KEPT = 64  # ticks whose wall publish time is kept for the latency measurement
-HOUSEKEEPING_BACKSTOP_HZ = 4.0  # no commands (waiting, paused, a stalled controller): reports <= 0.5 s late
 CATCH_UP_LIMIT_S = 0.1  # realtime: behind the wall clock by more than this, the sim stops trying to catch up
 
 
@@ -108,7 +107,7 @@ class SimNode:
         self.next_tick_wall = math.inf  # realtime: the next tick's wall deadline (perf_counter), for the reports
         self.housekeeping.every(1.0 / p["diagnostics_rate_hz"], self.publish_diagnostics)
         self.housekeeping.trace = self.trace
-        n.create_timer(1.0 / HOUSEKEEPING_BACKSTOP_HZ, self.housekeeping.backstop, clock=steady)
+        self.housekeeping.start_backstop(n)  # no commands (waiting, paused, a stalled controller): reports go out
 
         # Pre-allocated messages, filled in place every tick.
         self.msg_clock = Clock()

@@ -19,7 +19,7 @@ def _v3(name, default, desc, lo=0.0, hi=1e6):
 
 
 WBC_PARAMS = Schema((
-    *realtime_params((1,), FIFO_PRIORITY),
+    *realtime_params((1,), FIFO_PRIORITY, trace=True),
     _v3("lin_w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II"),
     _v3("lin_kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
     _v3("lin_kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),

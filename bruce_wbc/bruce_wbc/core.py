@@ -259,6 +259,15 @@ class WholeBodyController:
                 offsets.append((anchor.placement.inverse() * fr.placement).translation)
             self._foot_rows[side] = 3 * ids[0][0]
             self._foot_offsets[side] = np.array(offsets)
+        # the stance CoP task's block per stance side: the fz entries of its points, 2 w d d^T (d: each point's
+        # offset along the foot from the sole centre)
+        self._cop_blocks = {}
+        for side in desc.SIDES:
+            pts = self._foot_offsets[side]  # toe, heel in the ankle frame
+            along = pts[0] - pts[1]
+            d = (pts - pts.mean(axis=0)).dot(along / np.linalg.norm(along))
+            idx = self._foot_rows[side] + 3 * np.arange(len(d)) + 2
+            self._cop_blocks[side] = (np.ix_(idx, idx), 2.0 * self.cop_w * np.outer(d, d))
         self.swing_side: str | None = None
         self.robot_foot_offset  # noqa: B018 - the stand-pose frames, once
         self._check_full_inertia()
@@ -383,15 +392,8 @@ class WholeBodyController:
         Hf[:] = self._H_forces
         if self.swing_side is None:
             return
-        stance = "r" if self.swing_side == "l" else "l"
-        pts = self._foot_offsets[stance]  # toe, heel in the ankle frame
-        along = pts[0] - pts[1]
-        d = (pts - pts.mean(axis=0)).dot(along / np.linalg.norm(along))  # along the foot, from the sole centre
-        r0 = self._foot_rows[stance]
-        idx = [r0 + 3 * k + 2 for k in range(len(d))]  # the fz entries of the stance foot's points
-        for a, ia in zip(d, idx):
-            for b, ib in zip(d, idx):
-                Hf[ia, ib] += 2.0 * self.cop_w * a * b
+        cells, block = self._cop_blocks["r" if self.swing_side == "l" else "l"]
+        Hf[cells] += block
 
     def solve(self, ref: WbcReference) -> WbcOutput:
         p, nv = self.p, self.nv
