@@ -20,7 +20,7 @@ bruce_estimator:
     position_gain: 20.0  # pull of the base position to the stance-leg kinematics [1/s]
     contact_debounce_on: 2  # samples a foot switch must stay closed to count as contact
     contact_debounce_off: 2  # samples a foot must stay open to count as lifted
-    input_timeout_s: 0.05  # no joint input for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock) -> state invalid [s]
+    input_timeout_s: 0.05  # no joint input for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock), seen at two 50 Hz checks in a row -> state invalid [s]
     max_dt: 0.05  # larger gaps between samples are not integrated over [s]
     min_com_height: 0.1  # lower bound of the CoM height used for omega [m]
     odom_decimation: 10  # publish /odom every N published estimates

@@ -42,7 +42,7 @@ bruce_wbc:
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]
     auto_stand: true  # request STANDING as soon as the estimate is valid (else wait for a SetMode request)
     shutdown_ack_timeout_s: 0.5  # on shutdown, wait this long for the last (damping) command to be acknowledged [s]
-    state_timeout_s: 0.05  # no RobotState for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock) -> FAULT [s]
+    state_timeout_s: 0.05  # no RobotState for this long of the robot's time (the node's clock: /clock with use_sim_time, else the system clock), seen at two 50 Hz checks in a row -> FAULT [s]
     status_rate_hz: 20.0  # /controller_status rate [Hz] (and at every mode change)
     plan_timeout_s: 0.05  # no FootstepPlan for this long while walking -> FAULT [s]
     first_plan_timeout_s: 0.5  # WALKING requested and no FootstepPlan for this long (the robot stands on both feet meanwhile): back to STANDING [s]

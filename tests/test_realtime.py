@@ -14,10 +14,17 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 # rerun; it passed in every full fresh-clone suite run of session 6 here (see docs/testing.md).
 @pytest.mark.flaky(reruns=1)
 def test_the_real_time_graph_stands_and_walks_on_cmd_vel(ros_domain, tmp_path):
+    logs = tmp_path / "logs"
     r = drive(graph_specs(GraphOptions(profile="sim", lockstep=False)), stand_s=10.0, walk_s=20.0,
-              cmd=(0.2, 0.0, 0.0), log_dir=tmp_path / "logs")
-    assert r.reached_standing, r
-    assert not r.failed, (r.modes, r.reasons, r.dead_nodes)
-    assert r.walked_s >= 20.0 - 0.05, r
-    assert r.distance_m > 0.5 * 0.2 * 20.0, r  # walked forward (the estimate's odometry)
-    assert r.mode_at_end == 2, r
+              cmd=(0.2, 0.0, 0.0), log_dir=logs)
+    why = f"{r}\n{_tails(logs)}"  # a failure on a CI machine says what the nodes logged
+    assert r.reached_standing, why
+    assert not r.failed, why
+    assert r.walked_s >= 20.0 - 0.05, why
+    assert r.distance_m > 0.5 * 0.2 * 20.0, why  # walked forward (the estimate's odometry)
+    assert r.mode_at_end == 2, why
+
+
+def _tails(logs, lines: int = 12) -> str:
+    return "\n".join(f"--- {f.name}\n" + "\n".join(f.read_text(errors="replace").splitlines()[-lines:])
+                     for f in sorted(logs.glob("*.log")))

@@ -5,7 +5,7 @@ scripts/trace_latency.py reads."""
 import numpy as np
 import pytest
 
-from bruce_common.timing import SIM_PUB, EventTrace, Housekeeping, LatencyHistogram, Rolling
+from bruce_common.timing import SIM_PUB, EventTrace, Housekeeping, LatencyHistogram, Rolling, StaleWatch
 
 
 class FakeClock:
@@ -104,3 +104,18 @@ def test_event_trace_keeps_the_newest_events_in_order(tmp_path):
     assert z["key"].tolist() == list(range(15, 25))
     assert z["t"].tolist() == [float(k) for k in range(15, 25)]
     assert (z["code"] == SIM_PUB).all()
+
+
+def test_a_stream_is_stale_at_two_checks_in_a_row_so_a_stall_of_the_process_is_not_a_silent_stream():
+    """The checks of a 50 Hz watchdog (timeout 50 ms) on a stream of 500 Hz. After this process was held up for
+    300 ms its first check runs before the samples that came meanwhile are taken: over the timeout once, then
+    fresh; a stream that stopped stays over it and is stale at the next check."""
+    timeout, period = 0.05, 0.02
+    w = StaleWatch(timeout)
+    assert not any(w.stale(age) for age in (0.0, 0.002, timeout))  # fresh, and at the timeout itself
+    assert not w.stale(0.3)  # the first check after the stall: the samples are still in the queue
+    assert not w.stale(0.001)  # they were taken before the next check: the stream is alive
+    assert not w.stale(timeout + period)  # the stream stops: over the timeout at one check ...
+    assert w.stale(timeout + 2 * period)  # ... and at the next: stale, one check period after the timeout
+    assert w.stale(timeout + 3 * period)  # and stays so until a sample comes
+    assert not w.stale(0.0)

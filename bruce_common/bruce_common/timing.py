@@ -1,5 +1,5 @@
-"""Timing helpers of the nodes, no rclpy: a stall detector for /diagnostics and a decimation gate on the robot's
-time."""
+"""Timing helpers of the nodes, no rclpy: a stall detector for /diagnostics, a stream watchdog's verdict and a
+decimation gate on the robot's time."""
 
 from __future__ import annotations
 
@@ -26,6 +26,26 @@ class GapMeter:
         """The longest gap since the previous call (0 before two events), and start a new window."""
         m, self.max = self.max, 0.0
         return m
+
+
+class StaleWatch:
+    """A stream's watchdog as a periodic check runs it: stale when the age of its newest sample is over the
+    timeout at two checks in a row. One check alone cannot tell a stream that stopped from a process that did
+    not run: after this process was held up (a stall of the machine, a long callback) its first check can come
+    before the samples that arrived meanwhile are taken (the executor's order), and would read the process's
+    own stall as a silent stream. The second check comes after them; a stream that really stopped is declared
+    stale one check period later than the timeout."""
+
+    def __init__(self, timeout_s: float):
+        self.timeout_s = timeout_s
+        self.suspect = False  # the last check saw the stream over the timeout
+
+    def stale(self, age_s: float) -> bool:
+        if age_s <= self.timeout_s:
+            self.suspect = False
+            return False
+        confirmed, self.suspect = self.suspect, True
+        return confirmed
 
 
 class RateGate:

@@ -36,7 +36,8 @@ ESTIMATOR_PARAMS = (
           min=1, max=100),
     Param("contact_debounce_off", "int", 2, "samples a foot must stay open to count as lifted", min=1, max=100),
     Param("input_timeout_s", "float", 0.05, "no joint input for this long of the robot's time (the "
-          "node's clock: /clock with use_sim_time, else the system clock) -> state invalid [s]",
+          "node's clock: /clock with use_sim_time, else the system clock), seen at two 50 Hz checks in a row -> "
+          "state invalid [s]",
           min=0.001, max=10.0),
     Param("max_dt", "float", 0.05, "larger gaps between samples are not integrated over [s]",
           min=0.0001, max=1.0),

@@ -16,7 +16,16 @@ import numpy as np
 
 from bruce_common import cdr, ros_runtime
 from bruce_common.params import declare_and_load
-from bruce_common.timing import CTRL_CONTACTS, CTRL_IMU, CTRL_JOINTS, GapMeter, Housekeeping, RateGate, Rolling
+from bruce_common.timing import (
+    CTRL_CONTACTS,
+    CTRL_IMU,
+    CTRL_JOINTS,
+    GapMeter,
+    Housekeeping,
+    RateGate,
+    Rolling,
+    StaleWatch,
+)
 from bruce_description import model as desc
 from bruce_description.state import stamp_seconds, state_to_msg
 
@@ -59,6 +68,7 @@ class EstimatorNode:
         self.imu_ns = self.contacts_ns = -1  # the stamps of the latest IMU and foot-switch samples
         self._pending = None  # sync_inputs_by_stamp: a joint state waiting for its stamp's IMU / foot switches
         self.last_input_time: float | None = None
+        self.input_watch = StaleWatch(self.p["input_timeout_s"])  # this process's own stall is not a silent input
         self.input_wall_time = 0.0
         self.count = 0
         self.joint_gaps = GapMeter()  # the longest wall-clock time between two joint states received
@@ -226,8 +236,7 @@ class EstimatorNode:
     def _check_stale(self) -> None:
         if self.last_input_time is None:
             return
-        age = self.node.get_clock().now().nanoseconds * 1e-9 - self.last_input_time
-        if age <= self.p["input_timeout_s"]:
+        if not self.input_watch.stale(self.node.get_clock().now().nanoseconds * 1e-9 - self.last_input_time):
             return
         st = self.core.state
         if st.valid or not st.reason.startswith("inputs stale"):

@@ -72,7 +72,8 @@ WBC_PARAMS = Schema((
     Param("shutdown_ack_timeout_s", "float", 0.5, "on shutdown, wait this long for the last (damping) command "
           "to be acknowledged [s]", min=0.0, max=5.0),
     Param("state_timeout_s", "float", 0.05, "no RobotState for this long of the robot's time (the node's clock: "
-          "/clock with use_sim_time, else the system clock) -> FAULT [s]", min=0.001, max=10.0),
+          "/clock with use_sim_time, else the system clock), seen at two 50 Hz checks in a row -> FAULT [s]",
+          min=0.001, max=10.0),
     Param("status_rate_hz", "float", 20.0, "/controller_status rate [Hz] (and at every mode change)", min=0.1,
           max=1000.0),
     Param("plan_timeout_s", "float", 0.05, "no FootstepPlan for this long while walking -> FAULT [s]", min=0.001,

@@ -5,7 +5,8 @@ one command per RobotState, stamped with the state's stamp (what the sim's locks
 /controller_status at ``status_rate_hz`` and at every mode change (the planner starts walking on it).
 A watchdog on the robot's time (the node clock: /clock with use_sim_time, else the system clock) turns
 a silent estimator into FAULT: in lockstep a stalled sim stalls that clock too, so machine load alone
-never faults the robot.
+never faults the robot; in real time a stall of this process is not read as a silent estimator (the verdict
+waits for the next check, after the states that came meanwhile: bruce_common.timing.StaleWatch).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import time
 
 from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
-from bruce_common.timing import CTRL_CMD, EventTrace, GapMeter, Housekeeping, Rolling
+from bruce_common.timing import CTRL_CMD, EventTrace, GapMeter, Housekeeping, Rolling, StaleWatch
 from bruce_description import model as desc
 from bruce_description.state import RobotStateData, stamp_seconds, state_from_msg
 
@@ -64,6 +65,7 @@ class WbcNode:
         self.state = RobotStateData()  # filled from /robot_state
         self.last_state = self.state  # the state of the last tick (a watchdog's or the shutdown's damping tick)
         self.last_state_time: float | None = None  # stamp of the last RobotState [s]
+        self.state_watch = StaleWatch(self.p["state_timeout_s"])  # this process's own stall is not a silent state
         self.last_stamp = None
         self.tick_us = Rolling(TICKS_KEPT)  # the controller tick
         self.tick_stats = (0.0, 0.0)  # its p50 and p99 [us] at the last diagnostics (for /controller_status)
@@ -136,13 +138,18 @@ class WbcNode:
             self.trace.save(self.p["trace_file"])
 
     def _watchdog(self) -> None:
-        """No state for state_timeout_s of the robot's time while balancing: FAULT, one damping command."""
+        """No state for state_timeout_s of the robot's time while balancing, at two checks in a row: FAULT, one
+        damping command."""
         if self.last_state_time is None or self.controller.mode not in (modes.STANDING, modes.WALKING):
+            self.state_watch.suspect = False
             return
         now = self.node.get_clock().now().nanoseconds * 1e-9
-        if now - self.last_state_time > self.p["state_timeout_s"]:
+        if self.state_watch.stale(now - self.last_state_time):
             self.controller.fault(f"robot_state stale for {now - self.last_state_time:.3f} s")
-            self.log.warning(f"{self.controller.reason}: FAULT, damping")
+            wall = time.monotonic() - self.state_gaps.last  # what tells the stream's silence from a stall
+            self.log.warning(f"{self.controller.reason}: FAULT, damping (the last state came {1e3 * wall:.0f} ms ago "
+                             f"on the wall clock; the longest wall-clock gap between states since the last "
+                             f"diagnostics: {1e3 * self.state_gaps.max:.0f} ms)")
             self._publish_command(self.controller.tick(self.last_state).command, self.last_stamp)
             self._publish_status()
 
