@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-PLANS = {0: [(-0.4, 0.0, 0.0), (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)],
+# within the planner's speed limits (max_vx_backward 0.3): a plan beyond one is clamped, and the fit against the
+# unclamped value read a limit as a scale (-0.4 planned walked -0.3 at most)
+PLANS = {0: [(-0.3, 0.0, 0.0), (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)],
          1: [(0.0, -0.2, 0.0), (0.0, 0.2, 0.0)],
          2: [(0.0, 0.0, -0.5), (0.0, 0.0, 0.5)]}
 
