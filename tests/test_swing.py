@@ -51,3 +51,26 @@ def test_unchanged_plan_does_not_regenerate():
     coeffs = s._xy
     s.update_plan(0.1, (0.1, 0.08), 0.22, 0.0)
     assert s._xy is coeffs
+
+
+def test_a_landing_speed_reaches_the_landing_height_at_t_end_moving_down_and_keeps_moving():
+    """The descent crosses the landing height at T* at the landing speed (a ground a few mm off changes the contact
+    time by mm / speed, not by the tens of ms a descent ending at rest creeps over them), then keeps that speed."""
+    s = SwingTrajectory(apex_height=0.035, apex_time=0.09, landing_offset=0.0, late_descent_speed=0.2,
+                        landing_speed=0.25)
+    s.start(1.0, np.array([0.0, 0.07, 0.0]))
+    s.update_plan(1.0, (0.1, 0.08), 1.22, 0.0)
+    p, v, _ = s.evaluate(1.22)
+    assert p[2] == pytest.approx(0.0, abs=1e-9) and v[2] == pytest.approx(-0.25, abs=1e-9)
+    p_late, v_late, _ = s.evaluate(1.24)
+    assert v_late[2] == pytest.approx(-0.25) and p_late[2] == pytest.approx(-0.25 * 0.02)  # no slower than it came
+    # the last 3 mm before the landing height take about 3 mm / 0.25 m/s, against tens of ms from rest
+    at_rest = make()
+    at_rest.start(1.0, np.array([0.0, 0.07, 0.0]))
+    at_rest.update_plan(1.0, (0.1, 0.08), 1.22, 0.0)
+    ts = np.arange(1.10, 1.22, 1e-4)
+
+    def last_3mm(traj, land):
+        z = np.array([traj.evaluate(t)[0][2] for t in ts])
+        return 1.22 - ts[np.argmax(z < land + 0.003)]
+    assert last_3mm(s, 0.0) < 0.015 and last_3mm(at_rest, -0.002) > 0.025

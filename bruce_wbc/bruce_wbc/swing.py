@@ -6,8 +6,13 @@ velocity and acceleration there; regenerated whenever the foothold or T*
 changes, so the reference stays continuous up to acceleration.
 Vertical: a quintic up to a fixed apex height at a fixed time, then a quintic
 down to the landing height (the stance foot's height plus a small offset
-below it), regenerated the same way; if contact is late the reference keeps
-descending at a constant speed.
+below it), reached at T* with a downward landing speed, regenerated the same way;
+if contact is late the reference keeps descending at a constant speed. The landing
+speed is what makes the touchdown come at T*: a descent that ends at rest creeps over
+its last millimetres (its last 6 mm take 40 ms at BRUCE's step), so a ground a few
+millimetres higher than estimated (a 0.9 deg roll error over a 0.25 m wide step is
+4 mm) brings the contact that much earlier than the planner's T*, and the DCM at
+the touchdown has not diverged as far as the plan assumed (docs/gait.md).
 
 Evaluated every control tick: the per-axis polynomials are tuples of Python
 floats (a numpy call on 2-vectors costs more than the arithmetic).
@@ -62,11 +67,13 @@ def eval_quintic(c, t):
 
 
 class SwingTrajectory:
-    def __init__(self, apex_height: float, apex_time: float, landing_offset: float, late_descent_speed: float):
+    def __init__(self, apex_height: float, apex_time: float, landing_offset: float, late_descent_speed: float,
+                 landing_speed: float = 0.0):
         self.apex_height = apex_height
         self.apex_time = apex_time
         self.landing_offset = landing_offset
-        self.late_descent_speed = late_descent_speed
+        self.landing_speed = landing_speed  # downward speed at the landing height at T* [m/s]
+        self.late_descent_speed = max(late_descent_speed, landing_speed)  # past T*: no slower than it arrived
         self.active = False
 
     def start(self, t_start: float, p: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -98,7 +105,7 @@ class SwingTrajectory:
             self._z = (t, _quintic1(p[2], v[2], a[2], self.ground + self.apex_height, 0.0, 0.0,
                                     self.apex_time - tau), "up")
         else:
-            self._z = (t, _quintic1(p[2], v[2], a[2], tz, 0.0, 0.0, remaining), "down")
+            self._z = (t, _quintic1(p[2], v[2], a[2], tz, -self.landing_speed, 0.0, remaining), "down")
         self.target, self.t_end = (tx, ty, tz), float(t_end)
 
     def _evaluate(self, t: float) -> tuple:
@@ -113,7 +120,7 @@ class SwingTrajectory:
         if phase == "up" and t - self.t_start >= self.apex_time:  # the apex is passed: plan the descent from it
             t_apex = self.t_start + self.apex_time
             pz, vz, az = _eval1(cz, t_apex - tz)
-            self._z = (t_apex, _quintic1(pz, vz, az, self.target[2], 0.0, 0.0,
+            self._z = (t_apex, _quintic1(pz, vz, az, self.target[2], -self.landing_speed, 0.0,
                                          max(self.t_end - t_apex, MIN_REMAINING_S)), "down")
             tz, cz, phase = self._z
         if t <= self.t_end or phase == "up":

@@ -25,7 +25,7 @@ class WalkingReference:
     def __init__(self, p: dict, sole_to_ankle: float):
         self.p = p
         self.swing = SwingTrajectory(p["swing_apex_height"], p["swing_apex_time"], p["swing_landing_offset"],
-                                     p["swing_late_descent_speed"])
+                                     p["swing_late_descent_speed"], p["swing_landing_speed"])
         self.sole_to_ankle = sole_to_ankle  # ankle x offset from the sole centre in the foot frame [m]
         self.phase_start = None
         self.heading_ref = None
