@@ -9,7 +9,8 @@ bruce_estimator:
     gyro_bias_gain: 0.05  # integral gain of the gyro-bias estimate [1/s^2]
     gyro_bias_still_rate: 0.2  # the gyro bias is learnt only while the robot stands still: both feet in contact, |gyro| below this [rad/s] ...
     gyro_bias_still_accel: 0.5  # ... and |f| within this of g [m/s^2]
-    accel_compensation_tc: 0.0  # the attitude correction uses the specific force minus the base acceleration from the leg kinematics, low-passed with this time constant; 0 = off (f taken as gravity) [s]
+    accel_compensation_tc: 0.05  # the attitude correction uses the specific force minus the base acceleration from the leg kinematics, low-passed with this time constant; 0 = off (f taken as gravity) [s]
+    dcm_angular_momentum: true  # the DCM from the angular momentum about the stance point (xi = c + (c' + (L x e_z) / (m h)) / omega, L the centroidal angular momentum from the joint velocities, the ALIP's state: the swing leg's momentum is not read as CoM velocity); false = c + c' / omega
     accel_gate: 3.0  # skip the attitude correction when |f| differs from g by more than this [m/s^2]
     init_samples: 50  # samples of specific force averaged for the initial attitude
     init_accel_tolerance: 0.3  # start-up: a sample is quiet when |f| is within this of g [m/s^2]

@@ -32,6 +32,7 @@ class RobotStateData:
     com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
     com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     dcm: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    angular_momentum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # about the CoM, world [kg m^2/s]
     omega: float = math.sqrt(GRAVITY / DEFAULT_COM_HEIGHT)
     com_height: float = DEFAULT_COM_HEIGHT
 

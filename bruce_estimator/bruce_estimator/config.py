@@ -14,9 +14,12 @@ ESTIMATOR_PARAMS = (
     Param("gyro_bias_still_rate", "float", 0.2, "the gyro bias is learnt only while the robot stands still: both "
           "feet in contact, |gyro| below this [rad/s] ...", min=0.0, max=10.0),
     Param("gyro_bias_still_accel", "float", 0.5, "... and |f| within this of g [m/s^2]", min=0.0, max=10.0),
-    Param("accel_compensation_tc", "float", 0.0, "the attitude correction uses the specific force minus the "
+    Param("accel_compensation_tc", "float", 0.05, "the attitude correction uses the specific force minus the "
           "base acceleration from the leg kinematics, low-passed with this time constant; 0 = off (f taken as "
           "gravity) [s]", min=0.0, max=1.0),
+    Param("dcm_angular_momentum", "bool", True, "the DCM from the angular momentum about the stance point "
+          "(xi = c + (c' + (L x e_z) / (m h)) / omega, L the centroidal angular momentum from the joint velocities, "
+          "the ALIP's state: the swing leg's momentum is not read as CoM velocity); false = c + c' / omega"),
     Param("accel_gate", "float", 3.0, "skip the attitude correction when |f| differs from g by more "
           "than this [m/s^2]", min=0.0, max=50.0),
     Param("init_samples", "int", 50, "samples of specific force averaged for the initial attitude", min=1,

@@ -77,6 +77,10 @@ class ComplementaryEstimator:
             self._foot_offsets[s_] = np.array(offs)
         self._q = pin.neutral(self.model)  # base at the identity: kinematics in the base frame
         self._v = np.zeros(self.model.nv)
+        self._v_ang = np.zeros(self.model.nv)  # the joints' and the base's angular velocity: for the momentum
+        self._L_b = np.zeros(3)  # centroidal angular momentum in the base frame
+        self._omega_body = np.zeros(3)  # the base's angular velocity in its frame (the attitude update's)
+        self.mass = float(pin.computeTotalMass(self.model))
         self._pts = {side: np.zeros((3, 3)) for side in SIDES}
         self._pts_vel = {side: np.zeros((3, 3)) for side in SIDES}
         self.rejected_samples = 0
@@ -241,6 +245,17 @@ class ComplementaryEstimator:
             placement = pin.updateFramePlacement(m, d, fid)
             K.foot_points(placement.rotation, placement.translation, pin.getFrameVelocity(m, d, fid, lwa).vector,
                           self._foot_offsets[side], self._pts[side], self._pts_vel[side])
+        if self.p["dcm_angular_momentum"]:  # last: this pass adds the base's rotation to the velocities
+            self._L_b = self.angular_momentum_base(s.dq, self._omega_body)
+
+    def angular_momentum_base(self, dq: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
+        """The centroidal angular momentum in the base frame [kg m^2/s] from the joint velocities and the base's
+        angular velocity (its frame), at the joint positions of the last kinematics pass (the base's linear
+        velocity adds none about the CoM)."""
+        va = self._v_ang
+        va[3:6] = omega_body
+        va[6:] = dq
+        return pin.computeCentroidalMomentum(self.model, self.data, self._q, va).angular.copy()
 
     def _update_contacts(self, contacts: np.ndarray) -> None:
         """Debounced contact per foot, and which point anchors it: the toe or the heel
@@ -308,4 +323,14 @@ class ComplementaryEstimator:
                     com_vel)
         st.com_pos, st.com_vel = com_pos, com_vel
         st.omega = omega = math.sqrt(GRAVITY / st.com_height)
-        st.dcm = np.array((com_pos[0] + com_vel[0] / omega, com_pos[1] + com_vel[1] / omega))
+        if self.p["dcm_angular_momentum"]:
+            # The angular momentum about the stance point over m h is c' + (L x e_z) / (m h): it changes only by
+            # gravity's moment (m g (c - p)), whatever the legs do, while c' also carries the reaction to the swing
+            # leg's motion, which a LIPM (and the planner's prediction) does not have.
+            L = st.base_rot @ self._L_b
+            st.angular_momentum = L
+            k = 1.0 / (self.mass * st.com_height)
+            vx, vy = com_vel[0] + k * L[1], com_vel[1] - k * L[0]
+        else:
+            vx, vy = com_vel[0], com_vel[1]
+        st.dcm = np.array((com_pos[0] + vx / omega, com_pos[1] + vy / omega))
