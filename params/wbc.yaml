@@ -35,8 +35,9 @@ bruce_wbc:
     swing_joint_kd: 0.5  # swing-leg joint damping around the IK velocity reference [N m s/rad]
     swing_apex_height: 0.035  # swing apex above the lift-off height [m]
     swing_apex_time: 0.09  # time of the swing apex after lift-off [s]
-    swing_landing_offset: -0.002  # landing target relative to the stance foot height [m]
-    swing_late_descent_speed: 0.2  # descent speed when contact is late [m/s]
+    swing_landing_offset: 0.0  # landing target relative to the stance foot height [m]
+    swing_landing_speed: 0.25  # downward speed of the ankle reference at the landing height at T* (0 = at rest, which lands early by up to 40 ms on a ground a few mm higher than estimated) [m/s]
+    swing_late_descent_speed: 0.2  # descent speed when contact is late (at least the landing speed) [m/s]
     model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     lipm_feedforward: 1.0  # walking: feed-forward horizontal CoM acceleration k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]

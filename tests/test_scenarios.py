@@ -54,11 +54,25 @@ def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
     sc, s, m = push_run
     t = np.asarray(s.t)
     T = np.asarray(s.step_duration)
-    steady = T[(t > 1.5) & (t < 1.95)]
+    steady = np.nanmedian(T[(t > 1.5) & (t < 1.95)])
+    # The planner moves the steps and their timing as its LIPM says. With Table I's weights that model answers a
+    # sagittal 1.2 N s push with the step location (the ideal LIPM walker under the same planner: T* within 3 ms)
+    # and a lateral one with the timing as well. Measured over seeds 0-2 (in-process, noise on): after the sagittal
+    # pushes a step 3.5-17 cm longer or shorter in the push's direction, T* within 9 ms; after the lateral ones T*
+    # 7.5-40 ms shorter.
+    stance, feet = np.asarray(s.stance), np.asarray(s.feet)
+    first = np.where(np.diff(stance) != 0)[0] + 1
+    first = first[stance[first] >= 0]  # the first tick of each stance
+    foot = np.array([feet[i, 0:2] if stance[i] == 0 else feet[i, 2:4] for i in first])
+    step_x, t_step = np.diff(foot[:, 0]), t[first[1:]]
+    t_dev = []
     for p in sc.pushes:
-        if p.fx != 0.0:  # a sagittal push: the adapted duration leaves its steady band right after it
-            after = T[(t >= p.t0) & (t < p.t0 + 0.4)]
-            assert np.nanmax(np.abs(after - np.nanmedian(steady))) > 0.01
+        t_dev.append(np.nanmax(np.abs(T[(t >= p.t0) & (t < p.t0 + 0.4)] - steady)))
+        if p.fx != 0.0:  # a sagittal push: one of the next two steps lengthens (forward) or shortens (backward)
+            before = np.median(step_x[(t_step > p.t0 - 0.8) & (t_step < p.t0)])
+            after = step_x[(t_step >= p.t0) & (t_step < p.t0 + 0.5)][:2]
+            assert np.max(np.sign(p.fx) * (after - before)) > 0.03, (p, before, after)
+    assert max(t_dev) > 0.015, t_dev  # and the timing adapts: towards t_min after the lateral pushes
     assert m["min_step_duration_s"] >= 0.18 - 1e-9 and m["max_step_duration_s"] <= 0.30 + 1e-9
     # the lateral pushes move the feet sideways: the y footprint shifts with the push direction
     feet_y = np.asarray(s.feet)[:, [1, 3]].mean(axis=1)

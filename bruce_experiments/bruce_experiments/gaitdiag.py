@@ -14,6 +14,10 @@ omega = sqrt(g / c_z); each step it predicts, by (5b), the DCM at the step's end
   landing_error    where the swing foot landed (the new stance sole) minus the last planned foothold [m]
   com_height       the CoM above the stance sole against the c_z = g / omega^2 the planner used [m]
   t_star           the adapted duration at the step's end and whether T* sat at t_min or t_max
+  touchdown_early  T* at the step's end minus the step's actual duration [s]: a contact before the planned end
+                   (the swing foot meeting a ground higher than its reference expects) ends the step with the
+                   DCM short of where (5b) put it for T*: the plan's next offset starts too large
+  step             the new stance sole minus the old one, heading frame [m] (the gait's length and width)
 
 and over all walking ticks ``t_star_at_bound_fraction``: the share of ticks with T* at a bound.
 """
@@ -104,6 +108,7 @@ class GaitDiagnostics:
             "landing_error": self._frame(st.heading, landed - st.target),
             "com_height": float(np.mean(st.com_h)), "c_z": float(st.c_z), "t_star": st.t_star,
             "t_star_at_bound": min(abs(st.t_star - self.t_min), abs(st.t_star - self.t_max)) < BOUND_TOL_S,
+            "touchdown_early": st.t_star - (t - st.start), "step": self._frame(st.heading, landed - p0),
         })
 
     def summary(self, skip: int = 3) -> dict:
@@ -128,6 +133,9 @@ class GaitDiagnostics:
             out[f"{label}_sagittal_mean"], out[f"{label}_sagittal_sd"] = _r(np.nanmean(sag)), _r(np.nanstd(sag))
             out[f"{label}_lateral_outward_mean"], out[f"{label}_lateral_outward_sd"] = (_r(np.nanmean(lat)),
                                                                                       _r(np.nanstd(lat)))
+        out["touchdown_early_s_mean"], out["touchdown_early_s_sd"] = (_r(x) for x in mean("touchdown_early"))
+        out["step_length_m_mean"] = _r(mean("step", 0)[0])
+        out["step_width_m_mean"] = _r(np.mean([abs(s["step"][1]) for s in steps]))
         out["com_height_m_mean"] = round(mean("com_height")[0], 4)
         out["c_z_m_mean"] = round(mean("c_z")[0], 4)
         return out
@@ -139,7 +147,7 @@ def _r(x) -> float:
 
 def plot(steps: list[dict], path, title: str = "") -> None:
     """Per step: the DCM error of (5b), the WBC's CoP offset from the foothold and the landing error
-    (sagittal and lateral), and T* with its bounds."""
+    (sagittal and lateral), and T* against the step's actual duration."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -158,6 +166,8 @@ def plot(steps: list[dict], path, title: str = "") -> None:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     axes[3].plot(t, [s["t_star"] for s in steps], "k.-", lw=0.8, label="T* at the step's end")
+    axes[3].plot(t, [s["t_star"] - s["touchdown_early"] for s in steps], "m.", ms=4, label="the step's duration")
+    axes[3].legend(loc="upper right", fontsize=8)
     axes[3].set_ylabel("T* [s]")
     axes[3].set_xlabel("touchdown time [s]")
     axes[3].grid(alpha=0.3)

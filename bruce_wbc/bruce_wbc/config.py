@@ -56,9 +56,13 @@ WBC_PARAMS = Schema((
           min=0.0, max=20.0),
     Param("swing_apex_height", "float", 0.035, "swing apex above the lift-off height [m]", min=0.0, max=0.2),
     Param("swing_apex_time", "float", 0.09, "time of the swing apex after lift-off [s]", min=0.01, max=1.0),
-    Param("swing_landing_offset", "float", -0.002, "landing target relative to the stance foot height [m]",
+    Param("swing_landing_offset", "float", 0.0, "landing target relative to the stance foot height [m]",
           min=-0.05, max=0.05),
-    Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late [m/s]", min=0.0, max=2.0),
+    Param("swing_landing_speed", "float", 0.25, "downward speed of the ankle reference at the landing height at T* "
+          "(0 = at rest, which lands early by up to 40 ms on a ground a few mm higher than estimated) [m/s]",
+          min=0.0, max=2.0),
+    Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late (at least the landing "
+          "speed) [m/s]", min=0.0, max=2.0),
     # modes and safety
     Param("model_file", "str", "", "MJCF the controller's model is built from ('' = the nominal "
           "bruce_description model; e.g. the identified model from `bruce sysid`)"),
