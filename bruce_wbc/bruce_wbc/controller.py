@@ -312,7 +312,11 @@ class Controller:
             if mode == modes.WALKING and self.swing_cmd is not None:
                 side, q_leg, dq_leg = self.swing_cmd
                 leg = LEGS[side]
-                dq_ref, kp, kd = np.zeros(desc.N_JOINTS), self._kp.copy(), self._kd.copy()
+                # the stance joints damped around rest (a drag on the body moving over the stance foot, which the
+                # QP does not know of, but which also resists a push) or around their measured velocity (no drag)
+                dq_ref = np.array(s.dq, dtype=float) if self.p["stance_damping_about_velocity"] else np.zeros(
+                    desc.N_JOINTS)
+                kp, kd = self._kp.copy(), self._kd.copy()
                 q_ref[leg], dq_ref[leg] = q_leg, dq_leg
                 kp[leg], kd[leg] = self.p["swing_joint_kp"], self.p["swing_joint_kd"]
                 return ActuatorCommand(MODE_DIRECT_FORCE, q_ref, dq_ref, tau, kp, kd, stamp=t)
