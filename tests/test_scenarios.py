@@ -47,7 +47,7 @@ def test_push_recovery_as_in_the_paper(push_run):
     _sc, _s, m = push_run
     assert not m["fell"]
     assert m["duration_s"] >= 9.99
-    assert m["max_tilt_deg"] < 15.0  # measured 8.2-8.8 deg over seeds 0-2 (500 Hz, noise on)
+    assert m["max_tilt_deg"] < 15.0  # measured 3.0-3.1 deg over seeds 0-2 (500 Hz, noise on; 8.2-8.8 before session 9)
 
 
 def test_pushes_adapt_step_location_and_duration(push_run, tmp_path):
