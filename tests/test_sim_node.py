@@ -73,14 +73,14 @@ def test_lockstep_waits_for_each_command_rejects_bad_ones_and_damps_when_they_st
     answered = set()
     bad_sent = 0
 
-    def control():
+    def control(send_bad: bool = True):
         nonlocal bad_sent
         for js in probe.msgs["js"]:
             t = js.header.stamp.sec + js.header.stamp.nanosec * 1e-9
             if t in answered:
                 continue
             answered.add(t)
-            if len(answered) % 50 == 0:  # a bad command first: it must be rejected and change nothing
+            if send_bad and len(answered) % 50 == 0:  # a bad command first: it must be rejected and change nothing
                 bad = [probe.hold_command(js.header.stamp, position=[math.nan] * 10),
                        probe.hold_command(js.header.stamp, name=["a"] * 10),
                        probe.hold_command(js.header.stamp, kp=[1.0] * 3)][bad_sent % 3]
@@ -91,9 +91,11 @@ def test_lockstep_waits_for_each_command_rejects_bad_ones_and_damps_when_they_st
         return len(answered) >= 400
 
     assert spin_until(rclpy_node, control, 90.0), len(answered)
-    # every rejected command is counted (the diagnostics may lag the last ones by a period)
-    assert spin_until(rclpy_node, lambda: int(probe.diag()[0].get("rejected_commands", 0)) >= bad_sent, 10.0), \
-        (probe.diag(), bad_sent)
+    # every rejected command is counted (the diagnostics may lag the last ones by a period); the ticks keep being
+    # answered meanwhile: an unanswered tick is a lockstep timeout 0.5 s later (a loaded machine's diagnostics
+    # came later than that, and the count read 1)
+    assert spin_until(rclpy_node, lambda: control(send_bad=False)
+                      and int(probe.diag()[0].get("rejected_commands", 0)) >= bad_sent, 10.0), (probe.diag(), bad_sent)
     values, message = probe.diag()
     assert int(values["accepted_commands"]) >= 300
     assert values["lockstep_timeouts"] == "0"  # every tick waited for its command
