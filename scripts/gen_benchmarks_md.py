@@ -196,14 +196,18 @@ def robustness(d, meta) -> list[str]:
     out = ["## Push robustness (in-process, sensor noise on)", "", _src(meta), "",
            f"Largest recoverable {d['push_duration_s']} s push impulse [N s] walking {d['walk_speed']} m/s, by push "
            f"direction and gait phase (fraction of T_nom after touchdown), bisection resolution "
-           f"{d['resolution_Ns']} N s; in brackets the bound of the LIPM walker with the same planner.", "",
+           f"{d['resolution_Ns']} N s; in brackets the bound of the LIPM walker with the same planner"
+           + (f" and the same push ({d['lipm_push_duration_s']} s of constant force)." if d.get("lipm_push_duration_s")
+              else " (an instantaneous impulse)."), "",
            "| direction | " + " | ".join(f"phase {ph:.1f}" for ph in phases) + " |", "|---|" + "---|" * len(phases)]
     for a in dirs:
         out.append(f"| {a:.0f} deg | " + " | ".join(
             f"{cell[(a, ph)]['impulse_Ns']:.2f} ({cell[(a, ph)]['lipm_bound_Ns']:.2f})" if (a, ph) in cell else ""
             for ph in phases) + " |")
     worst = min(pushes, key=lambda p: p["impulse_Ns"])
-    out += ["", f"Worst cell {worst['impulse_Ns']:.2f} N s ({worst['direction_deg']:.0f} deg, phase "
+    near = sum(p["impulse_Ns"] >= 0.8 * p["lipm_bound_Ns"] for p in pushes)
+    out += ["", f"{near} of {len(pushes)} cells at >= 80 % of the LIPM bound (target 36 of 40). "
+            f"Worst cell {worst['impulse_Ns']:.2f} N s ({worst['direction_deg']:.0f} deg, phase "
             f"{worst['phase']:.1f}; target >= 2.0, the paper 1.2). Slats crossed: {d.get('slats_max_height_m')} m; "
             f"mass scale walked: {d.get('mass_scale_max')}."]
     return out

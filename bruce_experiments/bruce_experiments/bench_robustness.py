@@ -111,8 +111,12 @@ def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)
     a = math.radians(direction_deg)
     t_push = LIPM_STEPS_BEFORE_PUSH * p["t_nom"] + phase * p["t_nom"]  # nominal steps last exactly T_nom
+    # the robot's push: the same impulse as a constant force over PUSH_DURATION (an instantaneous impulse is a
+    # harder push for the LIPM at the start of a step and an easier one late in it, where a 0.1 s push runs past
+    # the planner's adaptation cutoff into the next step: the bound compared with the robot's must be the same push)
     return max_recoverable_impulse(p, com_height, (math.cos(a), math.sin(a)), lo=0.0, hi=LIPM_HI, tol=tol,
-                                   t_push=t_push, duration=t_push + LIPM_AFTER_S, cmd=(WALK_SPEED, 0.0, 0.0))
+                                   t_push=t_push, duration=t_push + LIPM_AFTER_S, cmd=(WALK_SPEED, 0.0, 0.0),
+                                   push_duration=PUSH_DURATION)
 
 
 def lipm_cell(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> dict:
@@ -180,7 +184,8 @@ def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: f
     height = com_height()
     t0 = time.monotonic()
     res = {"walk_speed": WALK_SPEED, "push_duration_s": PUSH_DURATION, "bisection_iters": iters,
-           "resolution_Ns": hi / 2 ** iters, "lipm_resolution_Ns": lipm_tol, "pushes": []}
+           "resolution_Ns": hi / 2 ** iters, "lipm_resolution_Ns": lipm_tol, "lipm_push_duration_s": PUSH_DURATION,
+           "pushes": []}
 
     def say(msg):
         print(f"[{time.monotonic() - t0:6.0f} s] {msg}", flush=True)

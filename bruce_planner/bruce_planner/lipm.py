@@ -77,16 +77,19 @@ class LipmWalker:
 
 
 def run_push(params: dict, com_height: float, impulse: np.ndarray, t_push: float = 1.0, duration: float = 4.0,
-             cmd=(0.0, 0.0, 0.0), mass: float = 4.45) -> bool:
-    """True if the LIPM walker recovers from an instantaneous impulse [N s]."""
+             cmd=(0.0, 0.0, 0.0), mass: float = 4.45, push_duration: float = 0.0) -> bool:
+    """True if the LIPM walker recovers from a push of ``impulse`` [N s] at ``t_push``: instantaneous, or a
+    constant force over ``push_duration`` [s] (as the whole-body robot is pushed)."""
     walker = LipmWalker(params, com_height, mass)
     walker.start_on_nominal(cmd)
-    pushed = False
+    dv = np.asarray(impulse, dtype=float) / mass
+    n_push = max(1, round(push_duration / walker.dt))  # ticks the push acts over (1: an impulse)
+    pushed = 0
     while walker.t < duration:
         push = None
-        if not pushed and walker.t >= t_push:
-            push = np.asarray(impulse, dtype=float) / mass
-            pushed = True
+        if pushed < n_push and walker.t >= t_push - 1e-12:
+            push = dv / n_push
+            pushed += 1
         walker.step(push)
         if not walker.viable():
             return False
