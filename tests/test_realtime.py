@@ -2,6 +2,8 @@
 requests STANDING, holds 10 s, requests WALKING and drives /cmd_vel at 0.2 m/s for 20 s: no fall, no fault,
 the robot moved forward. The figures of this run (latency, late commands, CPU) are `bruce bench perf`'s."""
 
+import warnings
+
 import pytest
 
 from bruce_bringup.graph import GraphOptions, graph_specs
@@ -18,6 +20,10 @@ def test_the_real_time_graph_stands_and_walks_on_cmd_vel(ros_domain, tmp_path):
     r = drive(graph_specs(GraphOptions(profile="sim", lockstep=False)), stand_s=10.0, walk_s=20.0,
               cmd=(0.2, 0.0, 0.0), log_dir=logs)
     why = f"{r}\n{_tails(logs)}"  # a failure on a CI machine says what the nodes logged
+    ok = (r.reached_standing and not r.failed and r.walked_s >= 20.0 - 0.05 and r.distance_m > 0.5 * 0.2 * 20.0
+          and r.mode_at_end == 2)
+    if not ok:  # also in the warnings summary: a failure that its rerun passes is otherwise not shown anywhere
+        warnings.warn(f"real-time graph run failed: {why}", stacklevel=1)
     assert r.reached_standing, why
     assert not r.failed, why
     assert r.walked_s >= 20.0 - 0.05, why
