@@ -300,24 +300,26 @@ def test_a_push_moves_the_lipm_walkers_dcm_by_the_closed_form(push_duration):
     """The LIPM reference of the push bench gets the robot's push: J over D as a constant force. Within one stance
     (the foot fixed) the DCM then moves by J (e^(omega D) - 1) / (m omega^2 D) at the push's end, an impulse at its
     start by J e^(omega D) / (m omega): the same impulse spread over 0.1 s moves the DCM 22 % less."""
-    from bruce_planner.lipm import run_push
+    from bruce_planner.lipm import max_recoverable_impulse
 
     p, z, mass, j, t0, d = params(), 0.36, 4.45, 1.5, 0.02, 0.1
     walkers = [LipmWalker(p, z, mass), LipmWalker(p, z, mass)]
     for w in walkers:
         w.start_on_nominal((0.3, 0.0, 0.0))
-    n = max(1, round(push_duration / walkers[0].dt))
-    pushed = 0
+    while walkers[0].t < t0 - 1e-9:
+        for w in walkers:
+            w.step()
+    walkers[1].push((j, 0.0), push_duration)
     while walkers[0].t < t0 + d - 1e-9:
-        push = None
-        if pushed < n and walkers[1].t >= t0 - 1e-12:
-            push, pushed = np.array([j / mass / n, 0.0]), pushed + 1
-        walkers[0].step()
-        walkers[1].step(push)
-    w = walkers[0].omega
-    expected = j * (math.exp(w * d) - 1) / (mass * w * w * d) if push_duration else j * math.exp(w * d) / (mass * w)
+        for w in walkers:
+            w.step()
+    om = walkers[0].omega
+    expected = (j * (math.exp(om * d) - 1) / (mass * om * om * d) if push_duration
+                else j * math.exp(om * d) / (mass * om))
     moved = walkers[1].dcm - walkers[0].dcm
     assert walkers[1].stance == walkers[0].stance  # still the same step
     assert moved[0] == pytest.approx(expected, rel=0.03) and abs(moved[1]) < 1e-9
-    # and run_push takes the spread push (a small one is recovered either way)
-    assert run_push(p, z, np.array([j, 0.0]), t_push=t0, duration=3.0, cmd=(0.3, 0.0, 0.0), push_duration=push_duration)
+    if push_duration:  # run_push pushes the same way: spread over 0.1 s, early in a step, the same impulse is easier
+        bound = [max_recoverable_impulse(p, z, (1.0, 0.0), t_push=t0, duration=3.0, cmd=(0.3, 0.0, 0.0),
+                                         push_duration=dur) for dur in (0.0, d)]
+        assert bound[1] > 1.1 * bound[0], bound

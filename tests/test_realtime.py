@@ -19,16 +19,14 @@ def test_the_real_time_graph_stands_and_walks_on_cmd_vel(ros_domain, tmp_path):
     logs = tmp_path / "logs"
     r = drive(graph_specs(GraphOptions(profile="sim", lockstep=False)), stand_s=10.0, walk_s=20.0,
               cmd=(0.2, 0.0, 0.0), log_dir=logs)
-    why = f"{r}\n{_tails(logs)}"  # a failure on a CI machine says what the nodes logged
-    ok = (r.reached_standing and not r.failed and r.walked_s >= 20.0 - 0.05 and r.distance_m > 0.5 * 0.2 * 20.0
-          and r.mode_at_end == 2)
-    if not ok:  # also in the warnings summary: a failure that its rerun passes is otherwise not shown anywhere
+    failed = [name for name, ok in (("reached STANDING", r.reached_standing), ("no fall or fault", not r.failed),
+                                    ("walked 20 s", r.walked_s >= 20.0 - 0.05),
+                                    ("moved forward", r.distance_m > 0.5 * 0.2 * 20.0),  # the estimate's odometry
+                                    ("WALKING at the end", r.mode_at_end == 2)) if not ok]
+    why = f"{failed}: {r}\n{_tails(logs)}"  # a failure on a CI machine says what the nodes logged
+    if failed:  # also in the warnings summary: a failure that its rerun passes is otherwise not shown anywhere
         warnings.warn(f"real-time graph run failed: {why}", stacklevel=1)
-    assert r.reached_standing, why
-    assert not r.failed, why
-    assert r.walked_s >= 20.0 - 0.05, why
-    assert r.distance_m > 0.5 * 0.2 * 20.0, why  # walked forward (the estimate's odometry)
-    assert r.mode_at_end == 2, why
+    assert not failed, why
 
 
 def _tails(logs, lines: int = 12) -> str:

@@ -40,6 +40,10 @@ class StaleWatch:
         self.timeout_s = timeout_s
         self.suspect = False  # the last check saw the stream over the timeout
 
+    def reset(self) -> None:
+        """Forget a suspect check (the stream is not watched meanwhile)."""
+        self.suspect = False
+
     def stale(self, age_s: float) -> bool:
         if age_s <= self.timeout_s:
             self.suspect = False

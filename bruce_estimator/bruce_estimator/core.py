@@ -80,7 +80,7 @@ class ComplementaryEstimator:
         self._v_ang = np.zeros(self.model.nv)  # the joints' and the base's angular velocity: for the momentum
         self._L_b = np.zeros(3)  # centroidal angular momentum in the base frame
         self._omega_body = np.zeros(3)  # the base's angular velocity in its frame (the attitude update's)
-        self.mass = float(pin.computeTotalMass(self.model))
+        self.mass = self.robot.total_mass
         self._pts = {side: np.zeros((3, 3)) for side in SIDES}
         self._pts_vel = {side: np.zeros((3, 3)) for side in SIDES}
         self.rejected_samples = 0

@@ -30,6 +30,8 @@ class LipmWalker:
         self.stance = RIGHT
         self.c = np.zeros(2)
         self.cd = np.zeros(2)
+        self._push_dv = np.zeros(2)  # the velocity change a pushed tick adds
+        self._push_ticks = 0  # the ticks the push still acts over
 
     def start_on_nominal(self, cmd) -> None:
         """Start on the periodic nominal orbit of the command (stance right, t = 0)."""
@@ -52,8 +54,17 @@ class LipmWalker:
     def dcm(self) -> np.ndarray:
         return self.c + self.cd / self.omega
 
+    def push(self, impulse, duration: float = 0.0) -> None:
+        """A push of ``impulse`` [N s] from the next tick on: instantaneous, or a constant force over ``duration``
+        [s] (as the whole-body robot is pushed), one equal velocity change per tick."""
+        self._push_ticks = max(1, round(duration / self.dt))
+        self._push_dv = np.asarray(impulse, dtype=float) / self.mass / self._push_ticks
+
     def step(self, push_velocity: np.ndarray | None = None) -> None:
         w, dt = self.omega, self.dt
+        if self._push_ticks:
+            self.cd = self.cd + self._push_dv
+            self._push_ticks -= 1
         if push_velocity is not None:
             self.cd = self.cd + push_velocity
         plan = self.planner.plan
@@ -82,15 +93,12 @@ def run_push(params: dict, com_height: float, impulse: np.ndarray, t_push: float
     constant force over ``push_duration`` [s] (as the whole-body robot is pushed)."""
     walker = LipmWalker(params, com_height, mass)
     walker.start_on_nominal(cmd)
-    dv = np.asarray(impulse, dtype=float) / mass
-    n_push = max(1, round(push_duration / walker.dt))  # ticks the push acts over (1: an impulse)
-    pushed = 0
+    pushed = False
     while walker.t < duration:
-        push = None
-        if pushed < n_push and walker.t >= t_push - 1e-12:
-            push = dv / n_push
-            pushed += 1
-        walker.step(push)
+        if not pushed and walker.t >= t_push - 1e-12:
+            walker.push(impulse, push_duration)
+            pushed = True
+        walker.step()
         if not walker.viable():
             return False
     # recovered: back near the nominal DCM offset at the end

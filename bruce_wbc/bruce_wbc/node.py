@@ -141,7 +141,7 @@ class WbcNode:
         """No state for state_timeout_s of the robot's time while balancing, at two checks in a row: FAULT, one
         damping command."""
         if self.last_state_time is None or self.controller.mode not in (modes.STANDING, modes.WALKING):
-            self.state_watch.suspect = False
+            self.state_watch.reset()
             return
         now = self.node.get_clock().now().nanoseconds * 1e-9
         if self.state_watch.stale(now - self.last_state_time):
