@@ -139,42 +139,86 @@ class Schema(tuple):
 
 
 class ParamValues(dict):
-    """A node's validated parameters, read-only: ``p["torso_kp"]`` as before, or ``p.torso_kp``. A misspelt name is
-    an AttributeError naming ``node.key``; writing is a TypeError (a changed value is a new set:
-    ``p.replace(key=value)``, validated again). A dict for everything that reads one (json, ``**p``)."""
+    """A node's validated parameters, read-only: ``p["fall_tilt"]`` as before, or ``p.fall_tilt``. A grouped name
+    (``tasks.torso.kp``, a nested map in the YAML file) is a key of the dict as it is and an attribute of its
+    group: ``p.tasks.torso.kp``, ``p.group("tasks.torso")`` (a read-only ParamValues of ``kp``, ``kd``, ``w``). A
+    misspelt name is an AttributeError naming ``node.key`` in full; writing is a TypeError (a changed value is a
+    new set: ``p.replace(key=value)``, or ``p.replace({"tasks.torso.kp": value})``, validated again). A dict of
+    the full names for everything that reads one (json, ``**p``)."""
 
-    __slots__ = ("node", "schema")
-
-    def __init__(self, node: str, values: Mapping[str, Any], schema: Sequence[Param] = ()):
+    def __init__(self, node: str, values: Mapping[str, Any], schema: Sequence[Param] = (), prefix: str = ""):
         super().__init__(values)
-        object.__setattr__(self, "node", node)
-        object.__setattr__(self, "schema", schema)
+        attrs, groups = {}, {}
+        for key, value in self.items():
+            head, dot, rest = key.partition(".")
+            if dot:
+                groups.setdefault(head, {})[rest] = value
+            else:
+                attrs[head] = value
+        for name in (*attrs, *groups):
+            if name in attrs and name in groups:
+                raise ValueError(f"{node}.{prefix}{name}: both a parameter and a group of parameters")
+            if hasattr(ParamValues, name) or name in _VALUES_ATTRS:
+                raise ValueError(f"{node}.{prefix}{name}: a parameter name may not be an attribute of ParamValues")
+        attrs.update({g: ParamValues(node, sub, (), f"{prefix}{g}.") for g, sub in groups.items()})
+        # plain attributes (not a __getattr__ per read: the controller's tick reads some)
+        self.__dict__.update(attrs, node=node, schema=schema, prefix=prefix)
 
-    def __getattr__(self, key: str) -> Any:
-        try:
-            return self[key]
-        except KeyError:
-            raise AttributeError(f"{self.node}.{key}: no such parameter") from None
+    def __getattr__(self, key: str) -> Any:  # only for a name that is neither a parameter nor a group
+        where = f"{self.__dict__.get('node', '?')}.{self.__dict__.get('prefix', '')}"
+        raise AttributeError(f"{where}{key}: no such parameter")
+
+    def group(self, name: str) -> ParamValues:
+        """The group of parameters ``name`` (dotted: ``group("tasks.torso")`` is ``p.tasks.torso``)."""
+        g = self
+        for part in name.split("."):
+            g = getattr(g, part)
+        if not isinstance(g, ParamValues):
+            raise AttributeError(f"{self.node}.{self.prefix}{name}: a parameter, not a group")
+        return g
 
     def _read_only(self, *_a, **_k):
-        raise TypeError(f"the parameters of {self.node} are read-only: use .replace(key=value)")
+        where = f"{self.node}.{self.prefix[:-1]}" if self.prefix else self.node
+        raise TypeError(f"the parameters of {where} are read-only: use .replace(key=value) on the whole set")
 
     __setitem__ = __delitem__ = __setattr__ = __delattr__ = _read_only
     clear = pop = popitem = setdefault = update = __ior__ = _read_only
 
-    def replace(self, **changes) -> ParamValues:
-        """A new set with ``changes``, checked against the schema (values, ranges, relations) when it has one."""
-        values = {**self, **changes}
+    def replace(self, changes: Mapping[str, Any] | None = None, /, **kw) -> ParamValues:
+        """A new set with ``changes`` (full names, dotted ones too) and ``kw``, checked against the schema (values,
+        ranges, relations) when it has one."""
+        if self.prefix:
+            raise TypeError(f"{self.node}.{self.prefix[:-1]} is a group: replace on the whole set, "
+                            f"p.replace({{'{self.prefix}<key>': value}})")
+        values = {**self, **(changes or {}), **kw}
         return resolve(self.node, self.schema, values) if self.schema else ParamValues(self.node, values)
 
     def __reduce__(self):  # pickling (sweeps send parameters to workers) rebuilds it without writing into it
-        return ParamValues, (self.node, dict(self), self.schema)
+        return ParamValues, (self.node, dict(self), self.schema, self.prefix)
 
     def __copy__(self):
         return self
 
     def __deepcopy__(self, memo):
         return self
+
+
+_VALUES_ATTRS = ("node", "schema", "prefix")  # ParamValues' own attributes beside the parameters
+
+
+def flatten(tree: Mapping[Any, Any], where: str = "", prefix: str = "") -> dict[str, Any]:
+    """The nested maps of a ``ros__parameters`` section as dotted names, as rcl reads them:
+    ``{"tasks": {"torso": {"kp": v}}}`` -> ``{"tasks.torso.kp": v}`` (a dotted key in the file is kept as it is).
+    A name given twice is a ParameterError naming ``where`` + the name."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        items = flatten(value, where, f"{name}.") if isinstance(value, Mapping) else {name: value}
+        for k, v in items.items():
+            if k in out:
+                raise ParameterError(f"{where}{k}: given twice")
+            out[k] = v
+    return out
 
 
 def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
@@ -184,7 +228,7 @@ def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
     known = {p.name for p in schema}
     unknown = sorted(set(values) - known)
     if unknown:
-        raise ParameterError(f"{node}.{unknown[0]}: unknown parameter (known: {sorted(known)})")
+        raise ParameterError(f"{node}.{unknown[0]}: unknown parameter ({_known(unknown[0], known)})")
     out = {}
     for p in schema:
         if p.name in values:
@@ -198,6 +242,17 @@ def resolve(node: str, schema: Sequence[Param], values: Mapping[str, Any],
     return ParamValues(node, out, schema)
 
 
+def _known(key: str, known: set) -> str:
+    """The names beside an unknown ``key``: those of its group when it has one, else all."""
+    group = key.rpartition(".")[0]
+    while group:
+        near = sorted(k for k in known if k.startswith(group + "."))
+        if near:
+            return f"known in {group}: {near}"
+        group = group.rpartition(".")[0]
+    return f"known: {sorted(known)}"
+
+
 def default_params_dir() -> Path:
     """params/ of the source tree (the packages are installed editable)."""
     import os
@@ -209,7 +264,7 @@ def default_params_dir() -> Path:
 
 
 def load_params_file(path: str | Path, node: str) -> dict[str, Any]:
-    """The ``node: ros__parameters:`` mapping of a ROS 2 parameter YAML file."""
+    """The ``node: ros__parameters:`` mapping of a ROS 2 parameter YAML file, nested maps as dotted names."""
     path = Path(path)
     with open(path) as fh:
         doc = yaml.safe_load(fh) or {}
@@ -218,7 +273,9 @@ def load_params_file(path: str | Path, node: str) -> dict[str, Any]:
             section = doc[key] or {}
             if "ros__parameters" not in section:
                 raise ParameterError(f"{path}: section {key!r} has no ros__parameters")
-            return dict(section["ros__parameters"] or {})
+            if not isinstance(section["ros__parameters"] or {}, dict):
+                raise ParameterError(f"{path}: section {key!r}: ros__parameters is not a map")
+            return flatten(section["ros__parameters"] or {}, f"{path}: {node}.")
     raise ParameterError(f"{path}: no section for node {node!r}")
 
 
@@ -294,7 +351,7 @@ def _array_type(kind: str):
 _PARAMETER_TYPES = {k: _array_type(k) for k in ("float_array", "int_array", "str_array")}
 
 
-def declare_and_load(node, schema: Sequence[Param]) -> dict[str, Any]:
+def declare_and_load(node, schema: Sequence[Param]) -> ParamValues:
     """Declare every parameter of ``schema`` on an rclpy node (typed, with
     default, description and range) and return the validated values.
 
@@ -396,6 +453,9 @@ def check_parameter_sources(nodes: Mapping[str, Sequence[Param]], argv: Sequence
             params = (body or {}).get("ros__parameters") if isinstance(body, dict) else None
             if params is None:
                 raise ParameterError(f"{path}: section {section!r} has no ros__parameters")
+            if not isinstance(params, dict):
+                raise ParameterError(f"{path}: section {section!r}: ros__parameters is not a map")
+            params = flatten(params, f"{path}: {section}.")
             if target.endswith("*"):
                 unknown = sorted(set(params) - anywhere)
                 if unknown:
