@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bruce_common.params import ParamValues
 from bruce_common.qp import SOLVED
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
@@ -50,7 +51,7 @@ class ControlOutput:
 
 
 class Controller:
-    def __init__(self, p: dict, robot: desc.RobotModel | None = None):
+    def __init__(self, p: ParamValues, robot: desc.RobotModel | None = None):
         self.p = p
         self.core = WholeBodyController(p, robot)
         self.robot = self.core.robot
@@ -59,9 +60,9 @@ class Controller:
         self.ik = LegIK(self.core.model, self.core.ankle_ids, self.core.robot_foot_offset)
         n = desc.N_JOINTS
         self._idle = ActuatorCommand(MODE_DIRECT_FORCE, self.robot.stand_joint_positions, np.zeros(n), np.zeros(n),
-                                     np.full(n, p["idle_kp"]), np.full(n, p["idle_kd"]))
-        self._kp = np.full(n, p["joint_kp"])
-        self._kd = np.full(n, p["joint_kd"])
+                                     np.full(n, p.idle_kp), np.full(n, p.idle_kd))
+        self._kp = np.full(n, p.joint_kp)
+        self._kd = np.full(n, p.joint_kd)
         self._zeros = np.zeros(n)
         self.stand_ref: WbcReference | None = None
         self.last_tau = np.zeros(n)
@@ -138,7 +139,7 @@ class Controller:
         m, p = self.machine, self.p
         t = s.time
         mode_before = m.mode
-        if p["auto_stand"] and mode_before == modes.IDLE and s.valid:
+        if p.auto_stand and mode_before == modes.IDLE and s.valid:
             m.request(modes.STANDING)
         qp_ok = True
         self.qp_status, self.qp_us, self.swing_err = 0, 0.0, None
@@ -147,7 +148,7 @@ class Controller:
         plan_age = t - max(self.plan_time, self.walk_start)
         # before the first plan of a walk the robot still stands on both feet: the planner (told by our status)
         # gets first_plan_timeout_s to start, then every plan must follow the last within plan_timeout_s
-        timeout = p["plan_timeout_s"] if self.plan_time >= self.walk_start else p["first_plan_timeout_s"]
+        timeout = p.plan_timeout_s if self.plan_time >= self.walk_start else p.first_plan_timeout_s
         if mode_before == modes.WALKING and plan_age > timeout and not self.stopping:
             self.stopping = True  # finish this step on a capture step, then stand
             self._stop_target_set = False
@@ -179,7 +180,7 @@ class Controller:
                 self.qp_failures += 1
         touchdown = self.touchdown_seen or (self.stopping and self._fallback_touchdown(s, t))
         if touchdown and self.stopping and balancing and self.plan is not None and not self._captured(s) \
-                and self.stop_steps < p["stop_max_steps"]:
+                and self.stop_steps < p.stop_max_steps:
             self._start_capture_step(s, t)  # the DCM is not inside the feet yet: one more step, then look again
             touchdown = False
         cv = s.com_vel
@@ -219,8 +220,8 @@ class Controller:
         pts = self._contact_points()
         feet = pts.mean(axis=0)
         if dcm is not None:
-            feet[0:2] = support.inset_point(dcm, support.convex_hull(pts), self.p["stand_dcm_margin"])
-        return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p["stand_com_height"]]), np.zeros(3),
+            feet[0:2] = support.inset_point(dcm, support.convex_hull(pts), self.p.stand_dcm_margin)
+        return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p.stand_com_height]), np.zeros(3),
                             yaw_matrix(heading), {"l": True, "r": True})
 
     def _walking_reference(self, t: float, heading: float) -> WbcReference:
@@ -245,7 +246,7 @@ class Controller:
         last stop_adapt_cutoff_s of the step."""
         plan, p = self.plan, self.p
         t_end = plan.phase_start + plan.duration
-        if t_end - t < p["stop_adapt_cutoff_s"] and self._stop_target_set:
+        if t_end - t < p.stop_adapt_cutoff_s and self._stop_target_set:
             return
         p0 = plan.stance_foot
         grow = math.exp(float(plan.omega) * max(t_end - t, 0.0))
@@ -254,10 +255,10 @@ class Controller:
         h = s.heading  # the step's frame
         c, sn = math.cos(h), math.sin(h)
         dx, dy = c * (cx - p0[0]) + sn * (cy - p0[1]), -sn * (cx - p0[0]) + c * (cy - p0[1])
-        lim = p["step_length_max"]
+        lim = p.step_length_max
         dx = min(lim, max(-lim, dx))
         side = 1.0 if SIDE[plan.stance] == "r" else -1.0  # the swing foot's side (left of a right stance: +y)
-        dy = side * min(p["step_width_max"], max(p["step_width_min"], side * dy + p["stop_capture_margin"]))
+        dy = side * min(p.step_width_max, max(p.step_width_min, side * dy + p.stop_capture_margin))
         fh = np.array(plan.footholds, dtype=float)
         fh[0, 0], fh[0, 1] = p0[0] + c * dx - sn * dy, p0[1] + sn * dx + c * dy
         plan.footholds = fh
@@ -268,7 +269,7 @@ class Controller:
         """The DCM lies stop_capture_margin inside the support polygon of both feet (the contact points of the
         model updated this tick): the CoP has room to stop the CoM, and the robot can stand."""
         hull = support.convex_hull(self._contact_points())
-        return support.signed_distance(s.dcm, hull) >= self.p["stop_capture_margin"]
+        return support.signed_distance(s.dcm, hull) >= self.p.stop_capture_margin
 
     def _contact_points(self) -> np.ndarray:
         """(4, 3) toe and heel points of both feet, world frame, from the model as set this tick."""
@@ -282,7 +283,7 @@ class Controller:
         sole = self.core.data.oMf[self.sole_ids[landed]].translation.copy()
         self.plan = dataclasses.replace(
             plan, stance=next(k for k, v in SIDE.items() if v == landed), phase_start=t, elapsed=0.0,
-            duration=self.p["stop_step_duration_s"], stance_foot=sole, footholds=np.array(plan.footholds, dtype=float),
+            duration=self.p.stop_step_duration_s, stance_foot=sole, footholds=np.array(plan.footholds, dtype=float),
             touchdown=False, command=np.zeros(3))
         self.stop_steps += 1
         self._stop_target_set = False
@@ -294,12 +295,12 @@ class Controller:
         if plan is None:
             return True  # nothing to finish
         swing = "r" if SIDE[plan.stance] == "l" else "l"
-        return bool(s.contact[swing]) and t - plan.phase_start >= self.p["swing_apex_time"]
+        return bool(s.contact[swing]) and t - plan.phase_start >= self.p.swing_apex_time
 
     def _stop_overrun(self, t: float) -> bool:
         plan = self.plan
         end = (plan.phase_start + plan.duration) if plan is not None else self._stop_start  # no step to finish
-        return t > end + self.p["stop_timeout_s"]
+        return t > end + self.p.stop_timeout_s
 
     # the command -------------------------------------------------------------------
     def _command(self, mode: int, s, t: float) -> ActuatorCommand:
@@ -314,12 +315,12 @@ class Controller:
                 leg = LEGS[side]
                 # the stance joints damped around rest (a drag on the body moving over the stance foot, which the
                 # QP does not know of, but which also resists a push) or around their measured velocity (no drag)
-                dq_ref = np.array(s.dq, dtype=float) if self.p["stance_damping_about_velocity"] else np.zeros(
+                dq_ref = np.array(s.dq, dtype=float) if self.p.stance_damping_about_velocity else np.zeros(
                     desc.N_JOINTS)
                 kp, kd = self._kp.copy(), self._kd.copy()
                 q_ref[leg], dq_ref[leg] = q_leg, dq_leg
-                kp[leg], kd[leg] = self.p["swing_joint_kp"], self.p["swing_joint_kd"]
+                kp[leg], kd[leg] = self.p.swing_joint_kp, self.p.swing_joint_kd
                 return ActuatorCommand(MODE_DIRECT_FORCE, q_ref, dq_ref, tau, kp, kd, stamp=t)
             return ActuatorCommand(MODE_DIRECT_FORCE, q_ref, self._zeros, tau, self._kp, self._kd, stamp=t)
         return ActuatorCommand(MODE_DAMPING, self._zeros, self._zeros, self._zeros, self._zeros,
-                               np.full(desc.N_JOINTS, self.p["damping_kd"]), stamp=t)
+                               np.full(desc.N_JOINTS, self.p.damping_kd), stamp=t)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from bruce_common.params import ParamValues
+
 IDLE, STANDING, WALKING, DAMPING, FALLEN, FAULT = range(6)
 NAMES = {IDLE: "IDLE", STANDING: "STANDING", WALKING: "WALKING", DAMPING: "DAMPING", FALLEN: "FALLEN",
          FAULT: "FAULT"}
@@ -37,7 +39,7 @@ class Inputs:
 
 
 class ModeMachine:
-    def __init__(self, p: dict):
+    def __init__(self, p: ParamValues):
         self.p = p
         self.mode = IDLE
         self.reason = "waiting for a STANDING request"
@@ -62,21 +64,21 @@ class ModeMachine:
             return self._go(DAMPING, "damping requested")
         active = self.mode in (STANDING, WALKING)
         if active:
-            if not x.state_valid or x.state_age > p["state_timeout_s"]:
+            if not x.state_valid or x.state_age > p.state_timeout_s:
                 return self._go(FAULT, "state estimate invalid or stale")
-            if x.tilt > p["fall_tilt"]:
+            if x.tilt > p.fall_tilt:
                 return self._go(FALLEN, f"torso tilt {math.degrees(x.tilt):.0f} deg")
-            if x.time - self._last_contact > p["no_contact_timeout"]:
+            if x.time - self._last_contact > p.no_contact_timeout:
                 return self._go(FALLEN, "no stance contact")
-            if self._qp_fail_run > p["qp_fail_ticks"]:
+            if self._qp_fail_run > p.qp_fail_ticks:
                 return self._go(FAULT, f"QP failed {self._qp_fail_run} ticks in a row")
-            if self.mode == WALKING and x.plan_age > p["plan_timeout_s"]:
+            if self.mode == WALKING and x.plan_age > p.plan_timeout_s:
                 return self._go(FAULT, "footstep plan stale")
             if self.mode == WALKING and x.stop_overrun:
                 return self._go(FAULT, "footstep plan stale and the last step did not end in time")
         if req == STANDING:
             if self.mode in DAMPED:
-                if x.state_valid and x.tilt < p["rearm_tilt"]:
+                if x.state_valid and x.tilt < p.rearm_tilt:
                     return self._go(STANDING, "standing")
                 self.reason = "cannot stand: the estimate is invalid or the robot is not upright"
             elif self.mode == WALKING:

@@ -57,7 +57,7 @@ class WbcNode:
         steady = ros_runtime.steady_clock()
         n.create_timer(1.0 / WATCHDOG_RATE_HZ, self._watchdog, clock=steady)
         hk = housekeeping or Housekeeping(n)
-        hk.every(1.0 / self.p["status_rate_hz"], self._publish_status)
+        hk.every(1.0 / self.p.status_rate_hz, self._publish_status)
         hk.every(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         self.cmd = JointCommand(name=list(desc.JOINT_NAMES))
         self.ControllerStatus, self.DiagnosticArray = ControllerStatus, DiagnosticArray
@@ -65,17 +65,17 @@ class WbcNode:
         self.state = RobotStateData()  # filled from /robot_state
         self.last_state = self.state  # the state of the last tick (a watchdog's or the shutdown's damping tick)
         self.last_state_time: float | None = None  # stamp of the last RobotState [s]
-        self.state_watch = StaleWatch(self.p["state_timeout_s"])  # this process's own stall is not a silent state
+        self.state_watch = StaleWatch(self.p.state_timeout_s)  # this process's own stall is not a silent state
         self.last_stamp = None
         self.tick_us = Rolling(TICKS_KEPT)  # the controller tick
         self.tick_stats = (0.0, 0.0)  # its p50 and p99 [us] at the last diagnostics (for /controller_status)
         self.state_gaps = GapMeter()  # the longest wall-clock time between two robot_state messages
         self.cpu_us = Rolling(TICKS_KEPT)
         self.callback_us = Rolling(TICKS_KEPT)  # message in -> command out, conversions included
-        self.deadline_us = 1e6 / self.p["control_rate_hz"]
+        self.deadline_us = 1e6 / self.p.control_rate_hz
         self.deadline_misses = 0
         self.commands = 0
-        self.trace = EventTrace() if self.p["trace_file"] else None  # the process's trace (bruce-control shares it)
+        self.trace = EventTrace() if self.p.trace_file else None  # the process's trace (bruce-control shares it)
 
     # ------------------------------------------------------------------
     def _on_set_mode(self, req, resp):
@@ -132,10 +132,10 @@ class WbcNode:
         if self.last_stamp is not None:
             self.controller.request(modes.DAMPING)
             self._publish_command(self.controller.tick(self.last_state).command, self.last_stamp)
-            if not ros_runtime.wait_acked(self.pub_cmd, self.p["shutdown_ack_timeout_s"]):
+            if not ros_runtime.wait_acked(self.pub_cmd, self.p.shutdown_ack_timeout_s):
                 self.log.warning("the damping command was not acknowledged in time")
         if self.trace is not None:
-            self.trace.save(self.p["trace_file"])
+            self.trace.save(self.p.trace_file)
 
     def _watchdog(self) -> None:
         """No state for state_timeout_s of the robot's time while balancing, at two checks in a row: FAULT, one

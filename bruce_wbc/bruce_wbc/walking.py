@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from bruce_common.params import ParamValues
+
 from .core import WbcReference
 from .swing import SwingTrajectory
 
@@ -22,10 +24,10 @@ SIDE = {0: "l", 1: "r"}  # FootstepPlan stance codes
 
 
 class WalkingReference:
-    def __init__(self, p: dict, sole_to_ankle: float):
+    def __init__(self, p: ParamValues, sole_to_ankle: float):
         self.p = p
-        self.swing = SwingTrajectory(p["swing_apex_height"], p["swing_apex_time"], p["swing_landing_offset"],
-                                     p["swing_late_descent_speed"], p["swing_landing_speed"])
+        self.swing = SwingTrajectory(p.swing_apex_height, p.swing_apex_time, p.swing_landing_offset,
+                                     p.swing_late_descent_speed, p.swing_landing_speed)
         self.sole_to_ankle = sole_to_ankle  # ankle x offset from the sole centre in the foot frame [m]
         self.phase_start = None
         self.heading_ref = None
@@ -42,7 +44,7 @@ class WalkingReference:
         else:
             self.heading_ref += yaw_rate * (t - self.t_last)
         self.t_last = t
-        lim = self.p["heading_error_max"]
+        lim = self.p.heading_error_max
         err = math.remainder(self.heading_ref - heading, math.tau)
         if abs(err) > lim:
             self.heading_ref = heading + math.copysign(lim, err)
@@ -63,9 +65,9 @@ class WalkingReference:
         h = self._heading(t, heading, yaw_rate_cmd)
         ch, sh = math.cos(h), math.sin(h)
         level = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
-        com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p["stand_com_height"]])
+        com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p.stand_com_height])
         acc_ff = None
-        k_ff = self.p["lipm_feedforward"]
+        k_ff = self.p.lipm_feedforward
         if com is not None and k_ff > 0.0:  # the LIPM's CoM acceleration about the planned stance point
             w2 = float(plan.omega) ** 2
             sf = plan.stance_foot
