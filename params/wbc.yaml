@@ -5,23 +5,31 @@ bruce_wbc:
     sched_fifo_priority: 50  # run every thread of this process under SCHED_FIFO at this priority (0 = the normal scheduler; needs an rtprio limit or CAP_SYS_NICE, else a warning and the normal scheduler)
     lock_memory: false  # mlockall the process's memory at start-up (no page fault in the loop; needs a memlock limit or CAP_IPC_LOCK, else a warning)
     trace_file: ""  # write a wall-clock trace of the control loop's events to this .npz at shutdown ('' = off; read by scripts/trace_latency.py)
-    lin_w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
-    lin_kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]
-    lin_kd: [5.0, 5.0, 10.0]  # linear momentum Kd on the CoM velocity [1/s]
-    ang_w: [1.0, 1.0, 1.0]  # angular momentum task weight
-    ang_kd: [10.0, 10.0, 1.0]  # angular momentum damping Kd [1/s] (eq. 13)
-    torso_w: [10.0, 10.0, 10.0]  # torso orientation task weight
-    torso_kp: [500.0, 500.0, 200.0]  # torso orientation Kp [1/s^2]
-    torso_kd: [25.0, 25.0, 20.0]  # torso orientation Kd [1/s]
-    contact_w: [1000.0, 1000.0, 1000.0]  # stance contact (zero acceleration) task weight
-    swing_w: [1000.0, 1000.0, 1000.0]  # swing ankle position task weight
-    swing_kp: [300.0, 300.0, 300.0]  # swing ankle position Kp [1/s^2]
-    swing_kd: [30.0, 30.0, 30.0]  # swing ankle position Kd [1/s]
-    swing_ori_w: [0.0, 1.0, 1.0]  # swing foot orientation weight (roll unused on a line foot, pitch, yaw)
-    swing_ori_kp: [0.0, 50.0, 300.0]  # swing foot orientation Kp (low pitch gain for blind walking)
-    swing_ori_kd: [0.0, 10.0, 50.0]  # swing foot orientation Kd
-    w_qdd: 0.0001  # regularisation weight of qdd
-    w_force: 0.0001  # regularisation weight of the contact forces
+    tasks:
+      linear_momentum:
+        kp: [1.0, 1.0, 100.0]  # linear momentum Kp on the CoM [1/s^2]
+        kd: [5.0, 5.0, 10.0]  # linear momentum Kd on the CoM velocity [1/s]
+        w: [1.0, 1.0, 100.0]  # linear momentum task weight (x, y, z), Table II
+      angular_momentum:
+        kd: [10.0, 10.0, 1.0]  # angular momentum damping Kd [1/s] (eq. 13)
+        w: [1.0, 1.0, 1.0]  # angular momentum task weight
+      torso:
+        kp: [500.0, 500.0, 200.0]  # torso orientation Kp [1/s^2]
+        kd: [25.0, 25.0, 20.0]  # torso orientation Kd [1/s]
+        w: [10.0, 10.0, 10.0]  # torso orientation task weight
+      contact:
+        w: [1000.0, 1000.0, 1000.0]  # stance contact (zero acceleration) task weight
+      swing:
+        kp: [300.0, 300.0, 300.0]  # swing ankle position Kp [1/s^2]
+        kd: [30.0, 30.0, 30.0]  # swing ankle position Kd [1/s]
+        w: [1000.0, 1000.0, 1000.0]  # swing ankle position task weight
+      swing_orientation:
+        kp: [0.0, 50.0, 300.0]  # swing foot orientation Kp (low pitch gain for blind walking)
+        kd: [0.0, 10.0, 50.0]  # swing foot orientation Kd
+        w: [0.0, 1.0, 1.0]  # swing foot orientation weight (roll unused on a line foot, pitch, yaw)
+    regularisation:
+      qdd: 0.0001  # regularisation weight of qdd
+      force: 0.0001  # regularisation weight of the contact forces
     cop_w: 0.0  # single stance: weight of the stance foot's centre of pressure at its sole centre (the LIPM's pivot, the planner's foothold), a soft task on the toe and heel normal forces [1/(N m)^2] (0 = off: the CoP sits 1.1-1.3 cm behind the foothold; 1e5 pins it, docs/gait.md)
     friction: 0.5  # friction coefficient of the pyramid (11)
     f_min: 1.0  # normal force lower bound per stance contact point [N]

@@ -206,9 +206,9 @@ def test_resolved_parameters_are_read_only_with_attribute_access_and_replace_rev
     import pickle
 
     p = load_node_params(WBC_NODE, WBC_PARAMS, PARAMS / "wbc.yaml")
-    assert p.torso_kp == p["torso_kp"] == [500.0, 500.0, 200.0]
-    with pytest.raises(AttributeError, match=r"bruce_wbc\.torso_kpp: no such parameter"):
-        _ = p.torso_kpp
+    assert p.fall_tilt == p["fall_tilt"] == 0.7854
+    with pytest.raises(AttributeError, match=r"bruce_wbc\.fall_tlit: no such parameter"):
+        _ = p.fall_tlit
     for write in (lambda: p.__setitem__("f_min", 2.0), lambda: setattr(p, "f_min", 2.0), lambda: p.update(f_min=2.0),
                   lambda: p.pop("f_min"), lambda: p.__delitem__("f_min")):
         with pytest.raises(TypeError, match="read-only"):
@@ -222,3 +222,147 @@ def test_resolved_parameters_are_read_only_with_attribute_access_and_replace_rev
     back = pickle.loads(pickle.dumps(p))  # sweeps send parameters to their workers
     assert back == p and back.node == "bruce_wbc" and back.fall_tilt == p.fall_tilt
     assert copy.deepcopy(p) == p and json.loads(json.dumps(p)) == dict(p) and {**p} == dict(p)
+
+
+# --- grouped names (issue 19.5): tasks.torso.kp, nested in the YAML file as ROS 2 groups them -------------------
+def _gen_params_yaml():
+    import importlib.util
+
+    from .conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("gen_params_yaml", ROOT / "scripts" / "gen_params_yaml.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_params_files_are_the_generators_text_and_wbc_yaml_is_nested():
+    """Every params/*.yaml is what scripts/gen_params_yaml.py writes at the defaults; in wbc.yaml the grouped
+    names are nested maps, read back (flattened) as the dotted names with the schema's defaults."""
+    import yaml
+
+    from bruce_common.params import COMMON_FILE
+
+    gen = _gen_params_yaml()
+    for name in gen.SCHEMAS:
+        assert (PARAMS / f"{name}.yaml").read_text() == gen.render(name), f"params/{name}.yaml is stale"
+    assert (PARAMS / COMMON_FILE).read_text() == gen.render_common()
+    raw = yaml.safe_load((PARAMS / "wbc.yaml").read_text())["bruce_wbc"]["ros__parameters"]
+    assert raw["tasks"]["torso"] == {"kp": [500.0, 500.0, 200.0], "kd": [25.0, 25.0, 20.0], "w": [10.0, 10.0, 10.0]}
+    assert "tasks.torso.kp" not in raw and "regularisation" in raw
+    flat = load_params_file(PARAMS / "wbc.yaml", WBC_NODE)
+    assert set(flat) == {p.name for p in WBC_PARAMS if not p.shared}
+    assert {"tasks.torso.kp", "tasks.contact.w", "tasks.swing_orientation.kd", "regularisation.qdd"} <= set(flat)
+    assert all(flat[p.name] == p.default for p in WBC_PARAMS if not p.shared)
+
+
+def test_the_generator_nests_any_dotted_schema_each_group_where_it_first_appears():
+    gen = _gen_params_yaml()
+    schema = [Param("a.x", "float", 1.0, "ax"), Param("flat", "int", 2, "f"), Param("a.b.y", "bool", True, "aby"),
+              Param("a.x2", "str", "s", "ax2")]
+    assert gen.param_lines(schema, indent=0) == [
+        "a:", "  x: 1.0  # ax", "  b:", "    y: true  # aby", "  x2: \"s\"  # ax2", "flat: 2  # f"]
+    with pytest.raises(ValueError, match="a parameter and a group"):
+        gen.param_lines([Param("a", "float", 1.0, "a"), Param("a.x", "float", 1.0, "ax")])
+
+
+def _wbc_file(tmp_path, old: str, new: str, last: str = ""):
+    """params/wbc.yaml with one line's text replaced (the nested layout kept) and a ``last`` line appended."""
+    text = (PARAMS / "wbc.yaml").read_text()
+    assert text.count(old) == 1, old
+    f = tmp_path / "wbc.yaml"
+    f.write_text(text.replace(old, new) + last)
+    return f
+
+
+TORSO_KP = "        kp: [500.0, 500.0, 200.0]"  # its line in params/wbc.yaml (tasks: torso:)
+
+
+@pytest.mark.parametrize("new,match", [
+    (TORSO_KP + "\n        kpp: [1.0, 1.0, 1.0]",
+     r"bruce_wbc\.tasks\.torso\.kpp: unknown parameter \(known in tasks\.torso: \['tasks\.torso\.kd'"),
+    ("        kp: [500.0, 500.0]", r"bruce_wbc\.tasks\.torso\.kp: expected 3 values, got 2"),
+    ("        kp: [500.0, -1.0, 200.0]", r"bruce_wbc\.tasks\.torso\.kp: -1\.0 is below the minimum"),
+    ("        kp: fast", r"bruce_wbc\.tasks\.torso\.kp: expected a list of numbers"),
+    (TORSO_KP + "\n", r"bruce_wbc\.tasks\.torso\.kp: given twice"),  # nested and dotted (last line below)
+])
+def test_a_bad_nested_key_or_value_is_an_error_naming_the_dotted_key(tmp_path, new, match):
+    """In-process (load_node_params) and before a node process starts (check_parameter_sources, for the values a
+    ParameterError at declaration): the message names node.tasks.torso.<key>."""
+    from bruce_common.params import check_parameter_sources
+
+    f = _wbc_file(tmp_path, TORSO_KP, new.rstrip("\n"), "    tasks.torso.kp: [1.0, 1.0, 1.0]\n" if new.endswith("\n")
+                  else "")
+    with pytest.raises(ParameterError, match=match):
+        load_node_params(WBC_NODE, WBC_PARAMS, f)
+    if "unknown" in match or "twice" in match:
+        with pytest.raises(ParameterError, match=match.split(r" \(known")[0]):
+            check_parameter_sources({WBC_NODE: WBC_PARAMS}, ["--ros-args", "--params-file", str(f)])
+
+
+def test_the_nested_file_passes_the_process_check_and_dotted_overrides_are_known(tmp_path):
+    from bruce_common.params import check_parameter_sources
+
+    f = _wbc_file(tmp_path, TORSO_KP, "        kp: [400.0, 400.0, 200.0]")
+    check_parameter_sources({WBC_NODE: WBC_PARAMS}, ["--ros-args", "--params-file", str(f), "--params-file",
+                                                     str(PARAMS / "common.yaml"), "-p", "tasks.swing.kp:=[1.0,1.0,1.0]",
+                                                     "-p", "bruce_wbc:regularisation.qdd:=0.001"])
+    assert load_node_params(WBC_NODE, WBC_PARAMS, f).tasks.torso.kp == [400.0, 400.0, 200.0]
+    with pytest.raises(ParameterError, match=r"-p bruce_wbc:tasks\.swing\.kpp: unknown parameter"):
+        check_parameter_sources({WBC_NODE: WBC_PARAMS}, ["--ros-args", "-p", "bruce_wbc:tasks.swing.kpp:=1.0"])
+
+
+def test_groups_are_read_only_attributes_and_replace_takes_dotted_names():
+    import pickle
+
+    p = load_node_params(WBC_NODE, WBC_PARAMS, PARAMS / "wbc.yaml")
+    torso = p.tasks.torso
+    assert torso is p.group("tasks.torso") and torso == {"kp": [500.0, 500.0, 200.0], "kd": [25.0, 25.0, 20.0],
+                                                        "w": [10.0, 10.0, 10.0]}
+    assert torso.kp == p["tasks.torso.kp"] and p.regularisation.qdd == 1e-4 and "tasks.torso.kp" in p
+    with pytest.raises(AttributeError, match=r"bruce_wbc\.tasks\.torso\.kpp: no such parameter"):
+        _ = torso.kpp
+    with pytest.raises(AttributeError, match=r"bruce_wbc\.tasks\.torsoo: no such parameter"):
+        p.group("tasks.torsoo")
+    with pytest.raises(AttributeError, match=r"bruce_wbc\.tasks\.torso\.kp: a parameter, not a group"):
+        p.group("tasks.torso.kp")
+    for write in (lambda: setattr(torso, "kp", [1.0] * 3), lambda: torso.__setitem__("kp", [1.0] * 3),
+                  lambda: setattr(p.tasks, "torso", {}), lambda: setattr(p, "tasks", {}), lambda: torso.pop("kp"),
+                  lambda: torso.replace(kp=[1.0] * 3)):
+        with pytest.raises(TypeError, match="read-only|replace on the whole set"):
+            write()
+    q = p.replace({"tasks.torso.kp": [1.0, 2.0, 3.0]}, f_min=2.0)
+    assert q.tasks.torso.kp == [1.0, 2.0, 3.0] and q.f_min == 2.0 and p.tasks.torso.kp == [500.0, 500.0, 200.0]
+    assert p.replace(**{"tasks.torso.kd": [1.0, 1.0, 1.0]}).tasks.torso.kd == [1.0, 1.0, 1.0]
+    with pytest.raises(ParameterError, match=r"bruce_wbc\.tasks\.torso\.kp: expected 3 values"):
+        p.replace({"tasks.torso.kp": [1.0]})
+    back = pickle.loads(pickle.dumps(p))
+    assert back == p and back.tasks.torso == torso and back.replace(f_min=2.0) == p.replace(f_min=2.0)
+    g = pickle.loads(pickle.dumps(torso))
+    assert g == torso and g.prefix == "tasks.torso." and g.kp == torso.kp
+    with pytest.raises(ValueError, match="both a parameter and a group"):
+        resolve("n", [Param("a", "float", 1.0, "a"), Param("a.b", "float", 1.0, "ab")], {})
+    with pytest.raises(ValueError, match="may not be an attribute"):
+        resolve("n", [Param("items.b", "float", 1.0, "ib")], {})
+
+
+def test_rclpy_declares_the_dotted_names_from_the_nested_file(ros_domain, tmp_path):
+    """What a node process does (a real rcl parses --params-file): the nested maps arrive as dotted overrides
+    that declare_and_load declares as they are."""
+    import rclpy
+    from rclpy.context import Context
+
+    from bruce_common.params import declare_and_load
+
+    f = _wbc_file(tmp_path, TORSO_KP, "        kp: [450.0, 460.0, 190.0]")
+    ctx = Context()
+    rclpy.init(args=["prog", "--ros-args", "--params-file", str(f), "--params-file", str(PARAMS / "common.yaml")],
+               context=ctx)
+    try:
+        node = rclpy.create_node(WBC_NODE, context=ctx)
+        p = declare_and_load(node, WBC_PARAMS)
+        assert p.tasks.torso.kp == [450.0, 460.0, 190.0] and p.tasks.swing.w == [1000.0] * 3
+        assert list(node.get_parameter("tasks.torso.kp").value) == [450.0, 460.0, 190.0]
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

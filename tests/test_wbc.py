@@ -24,8 +24,9 @@ from .conftest import PARAMS
 G = 9.81
 
 
-def params(**over):
-    return load_node_params(NODE_NAME, WBC_PARAMS, PARAMS / "wbc.yaml", over)
+def params(over=None, **kw):
+    """The WBC's parameters from params/wbc.yaml with overrides (grouped names in ``over``: {"tasks.torso.kp": v})."""
+    return load_node_params(NODE_NAME, WBC_PARAMS, PARAMS / "wbc.yaml", {**(over or {}), **kw})
 
 
 def random_state(seed=0, scale=0.5):
@@ -58,7 +59,7 @@ def test_task_jacobians_and_drifts_match_finite_differences():
     ref.swing_yaw = {"r": yaw}
     heading = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
     base = {name: (J.copy(), drift.copy()) for name, J, drift, _a, _w in wbc.tasks(ref)}
-    assert {"swing_orientation_r", "swing_position_r", "torso_orientation", "linear_momentum"} <= set(base)
+    assert {"swing_orientation_r", "swing_r", "torso", "linear_momentum"} <= set(base)
     q0, v0 = wbc.q.copy(), wbc.v.copy()
     m, d = wbc.model, wbc.model.createData()
     h = 1e-6
@@ -69,11 +70,11 @@ def test_task_jacobians_and_drifts_match_finite_differences():
         pin.updateFramePlacements(m, d)
         pin.ccrba(m, d, q, v)
         out = {"linear_momentum": d.hg.linear.copy(), "angular_momentum": d.hg.angular.copy(),
-               "torso_orientation": pin.getFrameVelocity(m, d, wbc.base_id, pin.LOCAL_WORLD_ALIGNED).angular.copy()}
+               "torso": pin.getFrameVelocity(m, d, wbc.base_id, pin.LOCAL_WORLD_ALIGNED).angular.copy()}
         for j in range(len(CONTACTS)):
             out[f"contact_{j}"] = pin.getFrameVelocity(m, d, wbc.contact_ids[j], pin.LOCAL_WORLD_ALIGNED).linear.copy()
         ankle = pin.getFrameVelocity(m, d, wbc.ankle_ids["r"], pin.LOCAL_WORLD_ALIGNED)
-        out["swing_position_r"] = ankle.linear.copy()
+        out["swing_r"] = ankle.linear.copy()
         out["swing_orientation_r"] = heading.T @ ankle.angular  # the foot's rate in the heading frame
         return out
 
@@ -95,12 +96,12 @@ def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently()
     is checked, with every gain made distinct so a swapped axis or gain shows."""
     from bruce_wbc.core import TASKS
 
-    over = {k: list(v) for k, v in {
-        "lin_kp": (3.0, 4.0, 50.0), "lin_kd": (5.0, 6.0, 7.0), "ang_kd": (8.0, 9.0, 1.5),
-        "torso_kp": (400.0, 300.0, 200.0), "torso_kd": (21.0, 22.0, 23.0),
-        "swing_kp": (110.0, 120.0, 130.0), "swing_kd": (11.0, 12.0, 13.0),
-        "swing_ori_w": (0.5, 1.0, 1.0), "swing_ori_kp": (40.0, 50.0, 60.0), "swing_ori_kd": (4.0, 5.0, 6.0)}.items()}
-    p = params(**over)
+    over = {f"tasks.{k}": list(v) for k, v in {
+        "linear_momentum.kp": (3.0, 4.0, 50.0), "linear_momentum.kd": (5.0, 6.0, 7.0),
+        "angular_momentum.kd": (8.0, 9.0, 1.5), "torso.kp": (400.0, 300.0, 200.0), "torso.kd": (21.0, 22.0, 23.0),
+        "swing.kp": (110.0, 120.0, 130.0), "swing.kd": (11.0, 12.0, 13.0), "swing_orientation.w": (0.5, 1.0, 1.0),
+        "swing_orientation.kp": (40.0, 50.0, 60.0), "swing_orientation.kd": (4.0, 5.0, 6.0)}.items()}
+    p = params(over)
     wbc = WholeBodyController(p)
     wbc.set_state(*random_state(4))
     rng = np.random.default_rng(5)
@@ -116,7 +117,8 @@ def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently()
     pin.updateFramePlacements(m, d)
     pin.ccrba(m, d, q, v)
     c, vc = pin.centerOfMass(m, d, q, v), d.vcom[0].copy()
-    g = {k: np.asarray(p[k]) for k in over}
+    t = p.tasks  # the gains as the controller reads them: p.tasks.<task>.<gain>
+    assert t.torso.kp == over["tasks.torso.kp"]
     mass = pin.computeTotalMass(m)
 
     def frame_vel(fid):
@@ -126,22 +128,41 @@ def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently()
     H = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
     target = H @ wbc.robot_foot_offset
     expected = {
-        "linear_momentum": mass * (a_ff + g["lin_kp"] * (c_ref - c) + g["lin_kd"] * (v_ref - vc)),
-        "angular_momentum": -g["ang_kd"] * d.hg.angular,
-        "torso_orientation": g["torso_kp"] * (R_base @ pin.log3(R_base.T @ torso_ref))
-        - g["torso_kd"] * frame_vel(wbc.base_id).angular,
-        "swing_position_r": sw_a + g["swing_kp"] * (sw_p - d.oMf[wbc.ankle_ids["r"]].translation)
-        + g["swing_kd"] * (sw_v - frame_vel(wbc.ankle_ids["r"]).linear),
-        "swing_orientation_r": g["swing_ori_kp"] * (H.T @ R_ankle @ pin.log3(R_ankle.T @ target))
-        - g["swing_ori_kd"] * (H.T @ frame_vel(wbc.ankle_ids["r"]).angular),
+        "linear_momentum": mass * (a_ff + np.asarray(t.linear_momentum.kp) * (c_ref - c)
+                                   + np.asarray(t.linear_momentum.kd) * (v_ref - vc)),
+        "angular_momentum": -np.asarray(t.angular_momentum.kd) * d.hg.angular,
+        "torso": np.asarray(t.torso.kp) * (R_base @ pin.log3(R_base.T @ torso_ref))
+        - np.asarray(t.torso.kd) * frame_vel(wbc.base_id).angular,
+        "swing_r": sw_a + np.asarray(t.swing.kp) * (sw_p - d.oMf[wbc.ankle_ids["r"]].translation)
+        + np.asarray(t.swing.kd) * (sw_v - frame_vel(wbc.ankle_ids["r"]).linear),
+        "swing_orientation_r": np.asarray(t.swing_orientation.kp) * (H.T @ R_ankle @ pin.log3(R_ankle.T @ target))
+        - np.asarray(t.swing_orientation.kd) * (H.T @ frame_vel(wbc.ankle_ids["r"]).angular),
         "contact_0": np.zeros(3), "contact_1": np.zeros(3),  # the left (stance) foot's toe and heel: held still
     }
-    task_of = {"swing_position_r": "swing_position", "swing_orientation_r": "swing_orientation",
-               "contact_0": "stance_contact", "contact_1": "stance_contact"}
+    task_of = {"swing_r": "swing", "swing_orientation_r": "swing_orientation", "contact_0": "contact",
+               "contact_1": "contact"}
     assert {task_of.get(n, n) for n in expected} == {t.name for t in TASKS}, "a task has no independent law here"
     assert set(got) == set(expected)
     for name, a in expected.items():
         np.testing.assert_allclose(got[name], a, rtol=1e-9, atol=1e-9, err_msg=name)
+
+
+def test_every_task_reads_its_parameter_group_and_every_group_is_a_task():
+    """One place for a task's gain names (bruce_wbc.config.TASK_GAINS): the registry's tasks are its tasks, the
+    schema's tasks.* names are theirs, and each task holds its group's values in its kernel's order."""
+    from bruce_wbc.config import TASK_GAINS
+    from bruce_wbc.core import TASKS
+
+    assert [cls.name for cls in TASKS] == list(TASK_GAINS)
+    assert {q.name for q in WBC_PARAMS if q.name.startswith("tasks.")} == {
+        f"tasks.{cls.name}.{g}" for cls in TASKS for g in cls.gains}
+    p = params()
+    wbc = WholeBodyController(p)
+    for task in wbc.tasks_list:
+        group = p.group(f"tasks.{task.name}")
+        assert set(group) == set(task.gains)
+        for g, value in zip(task.gains, task.g):
+            np.testing.assert_array_equal(value, group[g], err_msg=f"{task.name}.{g}")
 
 
 def test_torques_of_eq10_equal_rnea_with_the_solved_accelerations_and_forces():

@@ -18,25 +18,48 @@ def _v3(name, default, desc, lo=0.0, hi=1e6):
     return Param(name, "float_array", list(default), desc, min=lo, max=hi, length=3)
 
 
+TASK_GROUP = "tasks"  # the tasks' parameters: tasks.<task>.<gain>
+REGULARISATION_GROUP = "regularisation"
+# The gains and weight of every task of bruce_wbc.core.TASKS (3-vectors, Table II): the one place their names,
+# defaults and meanings are written. Task name -> (gain, default, description), in the order the task's kernel
+# (bruce_wbc.kernels) takes them; each is the parameter tasks.<task>.<gain>.
+TASK_GAINS = {
+    "linear_momentum": (
+        ("kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
+        ("kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),
+        ("w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II")),
+    "angular_momentum": (
+        ("kd", (10.0, 10.0, 1.0), "angular momentum damping Kd [1/s] (eq. 13)"),
+        ("w", (1.0, 1.0, 1.0), "angular momentum task weight")),
+    "torso": (
+        ("kp", (500.0, 500.0, 200.0), "torso orientation Kp [1/s^2]"),
+        ("kd", (25.0, 25.0, 20.0), "torso orientation Kd [1/s]"),
+        ("w", (10.0, 10.0, 10.0), "torso orientation task weight")),
+    "contact": (
+        ("w", (1000.0, 1000.0, 1000.0), "stance contact (zero acceleration) task weight"),),
+    "swing": (
+        ("kp", (300.0, 300.0, 300.0), "swing ankle position Kp [1/s^2]"),
+        ("kd", (30.0, 30.0, 30.0), "swing ankle position Kd [1/s]"),
+        ("w", (1000.0, 1000.0, 1000.0), "swing ankle position task weight")),
+    "swing_orientation": (
+        ("kp", (0.0, 50.0, 300.0), "swing foot orientation Kp (low pitch gain for blind walking)"),
+        ("kd", (0.0, 10.0, 50.0), "swing foot orientation Kd"),
+        ("w", (0.0, 1.0, 1.0), "swing foot orientation weight (roll unused on a line foot, pitch, yaw)")),
+}
+
+
+def task_gain_names(task: str) -> tuple:
+    """The gains of ``task`` in its kernel's order (``("kp", "kd", "w")``)."""
+    return tuple(g for g, _default, _desc in TASK_GAINS[task])
+
+
 WBC_PARAMS = Schema((
     *realtime_params((1,), FIFO_PRIORITY, trace=True),
-    _v3("lin_w", (1.0, 1.0, 100.0), "linear momentum task weight (x, y, z), Table II"),
-    _v3("lin_kp", (1.0, 1.0, 100.0), "linear momentum Kp on the CoM [1/s^2]"),
-    _v3("lin_kd", (5.0, 5.0, 10.0), "linear momentum Kd on the CoM velocity [1/s]"),
-    _v3("ang_w", (1.0, 1.0, 1.0), "angular momentum task weight"),
-    _v3("ang_kd", (10.0, 10.0, 1.0), "angular momentum damping Kd [1/s] (eq. 13)"),
-    _v3("torso_w", (10.0, 10.0, 10.0), "torso orientation task weight"),
-    _v3("torso_kp", (500.0, 500.0, 200.0), "torso orientation Kp [1/s^2]"),
-    _v3("torso_kd", (25.0, 25.0, 20.0), "torso orientation Kd [1/s]"),
-    _v3("contact_w", (1000.0, 1000.0, 1000.0), "stance contact (zero acceleration) task weight"),
-    _v3("swing_w", (1000.0, 1000.0, 1000.0), "swing ankle position task weight"),
-    _v3("swing_kp", (300.0, 300.0, 300.0), "swing ankle position Kp [1/s^2]"),
-    _v3("swing_kd", (30.0, 30.0, 30.0), "swing ankle position Kd [1/s]"),
-    _v3("swing_ori_w", (0.0, 1.0, 1.0), "swing foot orientation weight (roll unused on a line foot, pitch, yaw)"),
-    _v3("swing_ori_kp", (0.0, 50.0, 300.0), "swing foot orientation Kp (low pitch gain for blind walking)"),
-    _v3("swing_ori_kd", (0.0, 10.0, 50.0), "swing foot orientation Kd"),
-    Param("w_qdd", "float", 1e-4, "regularisation weight of qdd", min=0.0, max=1.0),
-    Param("w_force", "float", 1e-4, "regularisation weight of the contact forces", min=0.0, max=1.0),
+    *(_v3(f"{TASK_GROUP}.{task}.{gain}", default, desc) for task, gains in TASK_GAINS.items()
+      for gain, default, desc in gains),
+    Param(f"{REGULARISATION_GROUP}.qdd", "float", 1e-4, "regularisation weight of qdd", min=0.0, max=1.0),
+    Param(f"{REGULARISATION_GROUP}.force", "float", 1e-4, "regularisation weight of the contact forces", min=0.0,
+          max=1.0),
     Param("cop_w", "float", 0.0, "single stance: weight of the stance foot's centre of pressure at its sole centre "
           "(the LIPM's pivot, the planner's foothold), a soft task on the toe and heel normal forces [1/(N m)^2] "
           "(0 = off: the CoP sits 1.1-1.3 cm behind the foothold; 1e5 pins it, docs/gait.md)", min=0.0, max=1e9),

@@ -14,7 +14,8 @@ contact (zero contact acceleration as a soft task, 12), swing ankle position and
 swing foot pitch and yaw. Every task owns a fixed block of rows of one stacked
 task matrix; a task that is off this tick (a swing foot's contact rows, the swing
 rows while standing) has weight zero (V-F: task transition by weights), so the
-problem keeps its shape and one J^T W J product builds the Hessian. One task acts on the forces, not on
+problem keeps its shape and one J^T W J product builds the Hessian. Each task's gains and weight are the
+parameter group ``tasks.<name>`` (bruce_wbc.config.TASK_GAINS). One task acts on the forces, not on
 qdd: the stance foot's centre of pressure at its sole centre (``cop_w``, single stance; ``_cop_task``). Torques (10):
 tau = S_a (H qdd + C v + G - sum J_c^T f), clamped to the actuator limit.
 Dynamics, Jacobians and drifts come from Pinocchio, each computed once per tick.
@@ -31,11 +32,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from bruce_common.params import ParamValues
 from bruce_common.qp import SOLVED, make_backend
 from bruce_description import model as desc
 from bruce_description.state import matrix_to_quat_wxyz
 
 from . import kernels as K
+from .config import REGULARISATION_GROUP, TASK_GROUP, task_gain_names
 
 GRAVITY = desc.GRAVITY
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -76,19 +79,25 @@ def yaw_matrix(yaw: float) -> np.ndarray:
 
 
 # --- tasks ----------------------------------------------------------------------------------------------
-# A task: a name, its rows, its parameter group, and an update that writes its block of the stacked task
-# (the arithmetic is in bruce_wbc.kernels). The list of tasks is TASKS, below.
+# A task: a name, its rows, its parameter group (tasks.<name>: its gains and weight, bruce_wbc.config.TASK_GAINS),
+# and an update that writes its block of the stacked task (the arithmetic is in bruce_wbc.kernels). The list of
+# tasks is TASKS, below.
 class Task:
     """One block of rows of the stacked task: ``update`` writes its Jacobian rows, drift dJ v, desired
     acceleration and weight into the given views (weight zero = the task is off this tick)."""
 
     name = "task"
     rows = 3
-    gains: tuple = ()  # parameter names of its gains and weight (3-vectors, Table II)
+    gains: tuple = ()  # its gains' and weight's names in its group tasks.<name>, its kernel's order (TASK_GAINS)
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        cls.gains = task_gain_names(cls.name)
 
     def __init__(self, core: WholeBodyController):
         self.core = core
-        self.g = [core.g3[k] for k in self.gains]
+        group = core.p.group(f"{TASK_GROUP}.{self.name}")
+        self.g = [_diag3(getattr(group, k)) for k in self.gains]  # arrays once, not converted every tick
 
     def update(self, ref: WbcReference, J: np.ndarray, drift: np.ndarray, a_des: np.ndarray,
                w: np.ndarray) -> None:  # pragma: no cover - interface
@@ -98,7 +107,7 @@ class Task:
 class LinearMomentumTask(Task):
     """m (a_ff + Kp (c_ref - c) + Kd (c'_ref - c')) on the centroidal linear momentum (Table II)."""
 
-    name, gains = "linear_momentum", ("lin_kp", "lin_kd", "lin_w")
+    name = "linear_momentum"
 
     def update(self, ref, J, drift, a_des, w):
         c = self.core
@@ -110,7 +119,7 @@ class LinearMomentumTask(Task):
 class AngularMomentumTask(Task):
     """Centroidal angular momentum damped to zero (13)."""
 
-    name, gains = "angular_momentum", ("ang_kd", "ang_w")
+    name = "angular_momentum"
 
     def update(self, ref, J, drift, a_des, w):
         c = self.core
@@ -120,7 +129,7 @@ class AngularMomentumTask(Task):
 class TorsoOrientationTask(Task):
     """All three torso angles, world frame (9b)."""
 
-    name, gains = "torso_orientation", ("torso_kp", "torso_kd", "torso_w")
+    name = "torso"
 
     def update(self, ref, J, drift, a_des, w):
         c = self.core
@@ -131,7 +140,7 @@ class TorsoOrientationTask(Task):
 class StanceContactTask(Task):
     """Zero acceleration of every contact point of a stance foot (12), as a soft task."""
 
-    name, gains = "stance_contact", ("contact_w",)
+    name = "contact"
     rows = 3 * len(CONTACTS)
 
     def update(self, ref, J, drift, a_des, w):
@@ -143,7 +152,7 @@ class StanceContactTask(Task):
 class SwingPositionTask(Task):
     """The swing ankle on its trajectory: a_ref + Kp (p_ref - p) + Kd (v_ref - v)."""
 
-    name, gains = "swing_position", ("swing_kp", "swing_kd", "swing_w")
+    name = "swing"
 
     def update(self, ref, J, drift, a_des, w):
         c = self.core
@@ -159,7 +168,7 @@ class SwingPositionTask(Task):
 class SwingOrientationTask(Task):
     """The swing foot level (pitch) and at the reference yaw, in the heading frame (roll unused: line foot)."""
 
-    name, gains = "swing_orientation", ("swing_ori_kp", "swing_ori_kd", "swing_ori_w")
+    name = "swing_orientation"
 
     def update(self, ref, J, drift, a_des, w):
         c = self.core
@@ -177,9 +186,9 @@ TASKS = (LinearMomentumTask, AngularMomentumTask, TorsoOrientationTask, StanceCo
 
 
 class WholeBodyController:
-    def __init__(self, params: dict, robot: desc.RobotModel | None = None):
+    def __init__(self, params: ParamValues, robot: desc.RobotModel | None = None):
         self.p = params
-        self.robot = robot or desc.model_from_param(params.get("model_file", ""))
+        self.robot = robot or desc.model_from_param(params.model_file)
         self.model = self.robot.pin_model
         self.data = self.model.createData()
         self.nv = self.model.nv
@@ -201,7 +210,7 @@ class WholeBodyController:
         self.A = np.zeros((self.m, self.n))
         self.lo = np.zeros(self.m)
         self.hi = np.zeros(self.m)
-        mu = params["friction"]
+        mu = params.friction
         for j in range(len(CONTACTS)):
             r, c = 6 + 5 * j, self.nv + 3 * j
             self.A[r, c], self.A[r, c + 2] = 1.0, -mu  # fx - mu fz <= 0
@@ -212,17 +221,17 @@ class WholeBodyController:
             self.lo[r:r + 4] = (-1e20, 0.0, -1e20, 0.0)
             self.hi[r:r + 4] = (0.0, 1e20, 0.0, 1e20)
         self._fz_rows = [6 + 5 * j + 4 for j in range(len(CONTACTS))]
-        self.backend = make_backend(params["solver"], self.n, a_pattern, np.ones((self.n, self.n), dtype=bool),
-                                    {"eps_abs": params["osqp_eps"], "eps_rel": params["osqp_eps"]}
-                                    if params["solver"] == "osqp" else None)
+        self.backend = make_backend(params.solver, self.n, a_pattern, np.ones((self.n, self.n), dtype=bool),
+                                    {"eps_abs": params.osqp_eps, "eps_rel": params.osqp_eps}
+                                    if params.solver == "osqp" else None)
         self.H = np.zeros((self.n, self.n))
         self.g = np.zeros(self.n)
-        self.reg_qdd = float(params["w_qdd"])
-        self.H[self.nv:, self.nv:] = np.diag(np.full(self.nf, 2.0 * params["w_force"]))  # constant
+        reg = params.group(REGULARISATION_GROUP)
+        self.reg_qdd = float(reg.qdd)
+        self.H[self.nv:, self.nv:] = np.diag(np.full(self.nf, 2.0 * reg.force))  # constant
         self._H_forces = self.H[self.nv:, self.nv:].copy()
-        self.cop_w = float(params.get("cop_w", 0.0))
-        # task gains and weights as arrays once (not converted from the parameter lists every tick)
-        self.g3 = {k: _diag3(params[k]) for cls in TASKS for k in cls.gains}  # the gain names come from the tasks
+        self.cop_w = float(params.cop_w)
+        self.f_min, self.f_max = params.f_min, params.f_max
         # the task registry: one block of rows each, stacked
         self.tasks_list = [cls(self) for cls in TASKS]
         self.task_rows = {}
@@ -354,7 +363,7 @@ class WholeBodyController:
         self._assemble(ref)
         for task in self.tasks_list:
             s = self.task_rows[task.name]
-            if task.name == "stance_contact":
+            if task.name == "contact":
                 for j in range(len(CONTACTS)):
                     r = slice(s.start + 3 * j, s.start + 3 * j + 3)
                     if self.w[r].any():
@@ -396,12 +405,12 @@ class WholeBodyController:
         Hf[cells] += block
 
     def solve(self, ref: WbcReference) -> WbcOutput:
-        p, nv = self.p, self.nv
+        nv = self.nv
         self._assemble(ref)
         stance_l, stance_r = bool(ref.stance.get("l", False)), bool(ref.stance.get("r", False))
         # every task ||J qdd + drift - a_des||^2_W, rows stacked: one J^T W J for all; (8b); bounds (11)
         K.build_qp(self.H, self.g, self.A, self.lo, self.hi, self.J, self.drift, self.a_des, self.w,
-                   self.reg_qdd, self.M, self.nle, self.Jc, stance_l, stance_r, p["f_min"], p["f_max"])
+                   self.reg_qdd, self.M, self.nle, self.Jc, stance_l, stance_r, self.f_min, self.f_max)
         if self.cop_w > 0.0:
             self._cop_task()
         res = self.backend.solve(self.H, self.g, self.A, self.lo, self.hi)
