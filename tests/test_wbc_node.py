@@ -85,3 +85,46 @@ def test_wbc_node_sends_damping_as_its_last_command_on_ctrl_c(rclpy_node, node_p
     assert code == 0, out
     # the process has exited: its last command is in (or in flight), and it is damping
     assert spin_until(node, lambda: cmds[-1] == JointCommand.MODE_DAMPING, 5.0), cmds[-5:]
+
+
+TORSO_KP = "        kp: [500.0, 500.0, 200.0]"  # its line in params/wbc.yaml (nested: tasks: torso: kp:)
+
+
+def _params_dir(tmp_path, torso_kp_line: str):
+    """A params directory as `bruce launch --params` takes one: common.yaml and wbc.yaml, one line changed."""
+    import shutil
+
+    shutil.copy(PARAMS / "common.yaml", tmp_path / "common.yaml")
+    text = (PARAMS / "wbc.yaml").read_text()
+    assert text.count(TORSO_KP) == 1
+    (tmp_path / "wbc.yaml").write_text(text.replace(TORSO_KP, torso_kp_line))
+    return tmp_path
+
+
+def test_the_launcher_starts_the_wbc_on_the_nested_parameter_file(rclpy_node, tmp_path):
+    """Our launcher passes params/wbc.yaml (grouped names nested) to the node process as --params-file: rcl
+    flattens it, the node declares tasks.torso.kp with the file's value (read back over its parameter service);
+    an unknown nested key stops it at start-up (exit 2) naming the dotted key."""
+    from rcl_interfaces.srv import GetParameters
+
+    from bruce_bringup.launcher import Launcher, node_spec
+
+    node = rclpy_node
+    (tmp_path / "good").mkdir()
+    good = _params_dir(tmp_path / "good", "        kp: [450.0, 460.0, 190.0]")
+    with Launcher([node_spec("wbc", "bruce_wbc.node", good)], quiet=True, log_dir=tmp_path / "good_logs") as launch:
+        client = node.create_client(GetParameters, "/bruce_wbc/get_parameters")
+        assert spin_until(node, client.service_is_ready, 60.0), launch.dead()
+        fut = client.call_async(GetParameters.Request(names=["tasks.torso.kp", "tasks.swing.w", "regularisation.qdd"]))
+        assert spin_until(node, fut.done, 10.0)
+        kp, swing_w, qdd = fut.result().values
+        assert list(kp.double_array_value) == [450.0, 460.0, 190.0]
+        assert list(swing_w.double_array_value) == [1000.0] * 3 and qdd.double_value == 1e-4
+        assert not launch.dead()
+    (tmp_path / "bad").mkdir()
+    bad = _params_dir(tmp_path / "bad", TORSO_KP + "\n        kpp: [1.0, 1.0, 1.0]")
+    with Launcher([node_spec("wbc", "bruce_wbc.node", bad)], quiet=True, log_dir=tmp_path / "bad_logs") as launch:
+        assert launch.wait(timeout=60.0) == ["wbc"]
+        assert launch.procs["wbc"].returncode == 2
+    log = (tmp_path / "bad_logs" / "wbc.log").read_text()
+    assert "bruce_wbc.tasks.torso.kpp: unknown parameter" in log and "Traceback" not in log, log
