@@ -46,7 +46,8 @@ bruce_wbc:
     swing_apex_time: 0.09  # time of the swing apex after lift-off [s]
     swing_landing_offset: 0.0  # landing target relative to the stance foot height [m]
     swing_landing_speed: 0.25  # downward speed of the ankle reference at the landing height at T* (0 = at rest, which lands early by up to 40 ms on a ground a few mm higher than estimated) [m/s]
-    swing_late_descent_speed: 0.2  # descent speed when contact is late (at least the landing speed) [m/s]
+    swing_late_descent_speed: 1.0  # descent speed when contact is late (at least the landing speed), until the foot's contact sensor reports the ground: a 2 cm step down is found in 20 ms, not 80 [m/s]
+    swing_late_descent_accel: 20.0  # past T* the descent speeds up from the landing speed to the late descent speed at this acceleration (0 = at once; a reference velocity step kicks the foot into the ground a few ms late and bounces it) [m/s^2]
     model_file: ""  # MJCF the controller's model is built from ('' = the nominal bruce_description model; e.g. the identified model from `bruce sysid`)
     lipm_feedforward: 1.0  # walking: feed-forward horizontal CoM acceleration k omega^2 (c - p_stance) of the LIPM the planner assumes (0 = off)
     heading_error_max: 0.3  # the walking heading reference stays within this of the measured heading [rad]

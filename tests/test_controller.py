@@ -21,14 +21,19 @@ def _walking_runner(seconds: float = 2.0) -> InprocRunner:
     return r
 
 
-@pytest.mark.parametrize("when", ["mid-step", "just before touchdown"])
+@pytest.mark.parametrize("when", ["mid-step", "just before touchdown", "at the step's planned end"])
 def test_a_dead_planner_while_walking_ends_the_step_and_stands_on_both_feet(when):
     """Issue 15.10: with the plan stale the controller finishes the current step on a capture step and stands,
     instead of damping a walking robot (which falls within 0.6 s). Just before a touchdown the plan goes stale only
     after the foot has landed where the gait wanted it, with the DCM near the front edge of the feet (a walk's
     touchdown): standing there fell (2 of 12 phases at 0.3 m/s); the controller now takes capture steps of its own
-    until the DCM is inside the feet."""
+    until the DCM is inside the feet. At the step's planned end the foot lands while the plan is late but not yet
+    stale (plan_timeout_s): the late descent stops where the foot touched, instead of pressing on into the ground
+    for the rest of plan_timeout_s (at 1 m/s that lifted the robot 6 cm off its stance leg and it fell)."""
     r = _walking_runner()
+    if when == "at the step's planned end":
+        plan = r.controller.plan
+        r.run_until(plan.phase_start + plan.duration - 0.012)
     if when == "just before touchdown":  # 20 ms before the next touchdown of this (deterministic) run
         first = r.controller.plan.stance
         while r.controller.plan.stance == first:
@@ -38,6 +43,11 @@ def test_a_dead_planner_while_walking_ends_the_step_and_stands_on_both_feet(when
         r.run_until(t_touchdown - 0.02)
     t_dead = r.sim.time
     r.planner_tick.due = lambda t: False  # the planner dies: no plan from now on
+    z0, z_max = r.sim.data.qpos[2], 0.0
+    while r.sim.time < t_dead + 0.3:
+        r.tick()
+        z_max = max(z_max, r.sim.data.qpos[2] - z0)
+    assert z_max < 0.01, f"the base rose {z_max * 100:.1f} cm"
     r.run_until(t_dead + 3.0)
     c = r.controller
     assert not r.log.fell, max(r.log.tilt)

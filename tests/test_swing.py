@@ -74,3 +74,52 @@ def test_a_landing_speed_reaches_the_landing_height_at_t_end_moving_down_and_kee
         z = np.array([traj.evaluate(t)[0][2] for t in ts])
         return 1.22 - ts[np.argmax(z < land + 0.003)]
     assert last_3mm(s, 0.0) < 0.015 and last_3mm(at_rest, -0.002) > 0.025
+
+
+def test_a_late_contact_stops_the_descent_where_the_foot_touched():
+    """Past T* the reference descends to find the ground; once the foot's contact sensor reports it, the reference
+    holds the touched height at rest (a touchdown the planner has not acknowledged yet must not press the foot on
+    into the ground: the stance leg would lift the robot)."""
+    s = make()
+    s.start(1.0, np.array([0.0, 0.07, 0.0]))
+    s.update_plan(1.0, (0.1, 0.08), 1.22, 0.0)
+    s.touch(1.20, -0.001)  # before T*: the planner decides, the descent is unchanged
+    assert s.evaluate(1.25)[0][2] == pytest.approx(-0.002 - 0.2 * 0.03)
+    s.touch(1.25, -0.007)  # past T*, the ankle touched at -7 mm
+    for t in (1.25, 1.30, 1.50):
+        p, v, a = s.evaluate(t)
+        assert p[2] == pytest.approx(-0.007) and v[2] == 0.0 and a[2] == 0.0
+    s.touch(1.30, -0.003)  # the first touch holds: a bounce does not move it
+    assert s.evaluate(1.40)[0][2] == pytest.approx(-0.007)
+    np.testing.assert_allclose(s.evaluate(1.40)[0][0:2], (0.1, 0.08), atol=1e-9)  # horizontally on the foothold
+
+
+def test_a_new_swing_forgets_the_touch():
+    s = make()
+    s.start(1.0, np.array([0.0, 0.07, 0.0]))
+    s.update_plan(1.0, (0.1, 0.08), 1.22, 0.0)
+    s.touch(1.25, -0.007)
+    s.start(1.3, np.array([0.1, 0.08, -0.007]))
+    s.update_plan(1.3, (0.2, 0.08), 1.52, 0.0)
+    assert s.evaluate(1.57)[0][2] == pytest.approx(-0.002 - 0.2 * 0.05)  # descends again past the new T*
+
+
+def test_the_late_descent_speeds_up_from_the_landing_speed_continuously():
+    """Past T* the reference velocity is continuous: from the landing speed it speeds up at late_descent_accel to
+    late_descent_speed (a step in the reference velocity kicks a foot that is a few ms late into the ground and
+    bounces it), and the height is the integral of that velocity."""
+    s = SwingTrajectory(apex_height=0.035, apex_time=0.09, landing_offset=0.0, late_descent_speed=1.0,
+                        landing_speed=0.25, late_descent_accel=20.0)
+    s.start(1.0, np.array([0.0, 0.07, 0.0]))
+    s.update_plan(1.0, (0.1, 0.08), 1.22, 0.0)
+    ts = np.linspace(1.22 - 1e-3, 1.32, 2001)
+    z = np.array([s.evaluate(t)[0][2] for t in ts])
+    vz = np.array([s.evaluate(t)[1][2] for t in ts])
+    assert np.max(np.abs(np.diff(vz))) < 20.0 * (ts[1] - ts[0]) * 1.01  # no jump in the velocity
+    np.testing.assert_allclose(np.diff(z) / np.diff(ts), 0.5 * (vz[1:] + vz[:-1]), atol=1e-3)
+    t_ramp = (1.0 - 0.25) / 20.0
+    assert s.evaluate(1.22 + 0.5 * t_ramp)[1][2] == pytest.approx(-(0.25 + 20.0 * 0.5 * t_ramp))
+    assert s.evaluate(1.22 + t_ramp + 0.01)[1][2] == pytest.approx(-1.0)
+    # a 2 cm step down is found in 34 ms, against 80 ms at the landing speed
+    t_found = ts[np.argmax(z < -0.02)] - 1.22
+    assert 0.030 < t_found < 0.038

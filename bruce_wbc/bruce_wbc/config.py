@@ -88,8 +88,12 @@ WBC_PARAMS = Schema((
     Param("swing_landing_speed", "float", 0.25, "downward speed of the ankle reference at the landing height at T* "
           "(0 = at rest, which lands early by up to 40 ms on a ground a few mm higher than estimated) [m/s]",
           min=0.0, max=2.0),
-    Param("swing_late_descent_speed", "float", 0.2, "descent speed when contact is late (at least the landing "
-          "speed) [m/s]", min=0.0, max=2.0),
+    Param("swing_late_descent_speed", "float", 1.0, "descent speed when contact is late (at least the landing "
+          "speed), until the foot's contact sensor reports the ground: a 2 cm step down is found in 20 ms, not 80 "
+          "[m/s]", min=0.0, max=2.0),
+    Param("swing_late_descent_accel", "float", 20.0, "past T* the descent speeds up from the landing speed to "
+          "the late descent speed at this acceleration (0 = at once; a reference velocity step kicks the foot into "
+          "the ground a few ms late and bounces it) [m/s^2]", min=0.0, max=1000.0),
     # modes and safety
     Param("model_file", "str", "", "MJCF the controller's model is built from ('' = the nominal "
           "bruce_description model; e.g. the identified model from `bruce sysid`)"),

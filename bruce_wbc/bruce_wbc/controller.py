@@ -169,7 +169,7 @@ class Controller:
             if mode_before == modes.WALKING and self.plan is not None and self.plan_time >= self.walk_start:
                 if self.stopping:
                     self._capture_step(s, t)
-                ref = self._walking_reference(t, heading)
+                ref = self._walking_reference(t, heading, s.contact)
             out = core.solve(ref)
             self.qp_us, self.qp_status = out.solve_time_us, out.status
             qp_ok = out.status == SOLVED
@@ -224,13 +224,13 @@ class Controller:
         return WbcReference(np.array([feet[0], feet[1], feet[2] + self.p.stand_com_height]), np.zeros(3),
                             yaw_matrix(heading), {"l": True, "r": True})
 
-    def _walking_reference(self, t: float, heading: float) -> WbcReference:
+    def _walking_reference(self, t: float, heading: float, contact: dict | None = None) -> WbcReference:
         core, plan = self.core, self.plan
         cmd = plan.command
         c, s = math.cos(heading), math.sin(heading)
         vx, vy = float(cmd[0]), float(cmd[1])
         v_cmd = (c * vx - s * vy, s * vx + c * vy)
-        ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com)
+        ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com, contact)
         for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
             q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
             self.swing_cmd = (side, q_leg, dq_leg)

@@ -7,7 +7,10 @@ changes, so the reference stays continuous up to acceleration.
 Vertical: a quintic up to a fixed apex height at a fixed time, then a quintic
 down to the landing height (the stance foot's height plus a small offset
 below it), reached at T* with a downward landing speed, regenerated the same way;
-if contact is late the reference keeps descending at a constant speed. The landing
+if contact is late the reference keeps descending at a constant speed until the foot's
+contact sensor reports the ground (``touch``), then holds the height it touched at: a
+touchdown that the planner has not acknowledged yet (a late or stalled plan) must not
+press the foot on into the ground, which lifts the robot on its stance leg. The landing
 speed is what makes the touchdown come at T*: a descent that ends at rest creeps over
 its last millimetres (its last 6 mm take 40 ms at BRUCE's step), so a ground a few
 millimetres higher than estimated (a 0.9 deg roll error over a 0.25 m wide step is
@@ -68,12 +71,18 @@ def eval_quintic(c, t):
 
 class SwingTrajectory:
     def __init__(self, apex_height: float, apex_time: float, landing_offset: float, late_descent_speed: float,
-                 landing_speed: float = 0.0):
+                 landing_speed: float = 0.0, late_descent_accel: float = 0.0):
         self.apex_height = apex_height
         self.apex_time = apex_time
         self.landing_offset = landing_offset
         self.landing_speed = landing_speed  # downward speed at the landing height at T* [m/s]
         self.late_descent_speed = max(late_descent_speed, landing_speed)  # past T*: no slower than it arrived
+        # past T* the descent speeds up from the landing speed to late_descent_speed at this acceleration (0 = at
+        # once): a contact a few ms late meets the ground at about the landing speed, a step down a faster foot
+        self.late_descent_accel = late_descent_accel
+        dv = self.late_descent_speed - landing_speed
+        self._t_ramp = dv / late_descent_accel if late_descent_accel > 0.0 else 0.0
+        self._z_ramp = landing_speed * self._t_ramp + 0.5 * late_descent_accel * self._t_ramp ** 2
         self.active = False
 
     def start(self, t_start: float, p: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -84,6 +93,7 @@ class SwingTrajectory:
         self._z = None  # (t0, coefficients, "up" | "down")
         self.target = None  # (x, y, z) of the landing
         self.t_end = None
+        self.touched_z = None  # the ankle height where a late contact was sensed
         v = (0.0, 0.0, 0.0) if v is None else v
         self.state = ((float(p[0]), float(p[1]), float(p[2])), (float(v[0]), float(v[1]), float(v[2])),
                       (0.0, 0.0, 0.0))
@@ -125,10 +135,23 @@ class SwingTrajectory:
             tz, cz, phase = self._z
         if t <= self.t_end or phase == "up":
             pz, vz, az = _eval1(cz, t - tz)
-        else:  # late contact: keep descending
-            pz = self.target[2] - self.late_descent_speed * (t - self.t_end)
-            vz, az = -self.late_descent_speed, 0.0
+        else:  # late contact: keep descending until the foot touches, then hold
+            tau = t - self.t_end
+            if tau < self._t_ramp:
+                pz = self.target[2] - (self.landing_speed + 0.5 * self.late_descent_accel * tau) * tau
+                vz, az = -(self.landing_speed + self.late_descent_accel * tau), -self.late_descent_accel
+            else:
+                pz = self.target[2] - self._z_ramp - self.late_descent_speed * (tau - self._t_ramp)
+                vz, az = -self.late_descent_speed, 0.0
+            if self.touched_z is not None and pz <= self.touched_z:
+                pz, vz, az = self.touched_z, 0.0, 0.0
         return (px, py, pz), (vx, vy, vz), (ax, ay, az)
+
+    def touch(self, t: float, ankle_z: float) -> None:
+        """The swing foot's contact sensor reports the ground at time t, the ankle at height ankle_z: past T* the
+        late descent stops there (before T*, the planner decides whether the contact ends the step)."""
+        if self.active and self.t_end is not None and t > self.t_end and self.touched_z is None:
+            self.touched_z = float(ankle_z)
 
     def evaluate(self, t: float):
         """(p, v, a) of the ankle reference at time t, as arrays."""

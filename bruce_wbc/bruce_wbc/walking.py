@@ -27,7 +27,8 @@ class WalkingReference:
     def __init__(self, p: ParamValues, sole_to_ankle: float):
         self.p = p
         self.swing = SwingTrajectory(p.swing_apex_height, p.swing_apex_time, p.swing_landing_offset,
-                                     p.swing_late_descent_speed, p.swing_landing_speed)
+                                     p.swing_late_descent_speed, p.swing_landing_speed,
+                                     p.swing_late_descent_accel)
         self.sole_to_ankle = sole_to_ankle  # ankle x offset from the sole centre in the foot frame [m]
         self.phase_start = None
         self.heading_ref = None
@@ -51,7 +52,8 @@ class WalkingReference:
         return self.heading_ref
 
     def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray,
-                  yaw_rate_cmd: float = 0.0, com: np.ndarray | None = None) -> WbcReference:
+                  yaw_rate_cmd: float = 0.0, com: np.ndarray | None = None,
+                  contact: dict | None = None) -> WbcReference:
         stance = SIDE[plan.stance]
         swing = "r" if stance == "l" else "l"
         if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
@@ -61,6 +63,8 @@ class WalkingReference:
         c, s = math.cos(heading), math.sin(heading)
         target_xy = foothold[0:2] + self.sole_to_ankle * np.array([c, s])
         self.swing.update_plan(t, target_xy, plan.phase_start + plan.duration, float(ankles[stance][2]))
+        if contact is not None and contact.get(swing):
+            self.swing.touch(t, float(ankles[swing][2]))  # past T*: the late descent stops where it touched
         p_ref, v_ref, a_ref = self.swing.evaluate(t)
         h = self._heading(t, heading, yaw_rate_cmd)
         ch, sh = math.cos(h), math.sin(h)
