@@ -134,15 +134,15 @@ def test_a_failed_qp_holds_the_last_torques_then_faults_after_qp_fail_ticks():
     c.core.backend.solve = real
 
 
-@pytest.mark.parametrize("about_velocity", [False, True])
-def test_walking_damps_the_stance_joints_around_rest_or_their_velocity_and_the_swing_leg_around_its_ik(
-        about_velocity):
+@pytest.mark.parametrize("reference", ["rest", "measured", "plan"])
+def test_walking_damps_the_stance_joints_around_rest_or_their_velocity_and_the_swing_leg_around_its_ik(reference):
     """While walking the swing leg is damped around its IK velocity (eq. 15); the stance joints around rest (the
-    default: a drag on the walk that also resists pushes) or, with stance_damping_about_velocity, around their
-    measured velocity (no drag on the body moving over the stance foot)."""
+    default: a drag on the walk that also resists pushes), their measured velocity (no drag on the body moving
+    over the stance foot) or the joint velocities that carry the base at the planned velocity
+    (stance_damping_reference; the kinematics are tested in test_leg_ik)."""
     from bruce_wbc.controller import LEGS
 
-    r = InprocRunner(wbc_overrides={"stance_damping_about_velocity": about_velocity})
+    r = InprocRunner(wbc_overrides={"stance_damping_reference": reference})
     r.run_until(1.0)
     r.set_command(0.3, 0.0, 0.0)
     r.start_walking()
@@ -154,16 +154,23 @@ def test_walking_damps_the_stance_joints_around_rest_or_their_velocity_and_the_s
     def tick(s):
         out = orig(s)
         if c.swing_cmd is not None:
-            seen.append((np.array(s.dq), out.command, c.swing_cmd))
+            seen.append((np.array(s.dq), out.command, c.swing_cmd, c.stance_dq_ref))
         return out
 
     c.tick = tick
     r.run_until(r.sim.time + 0.5)
     assert len(seen) > 100 and not r.log.fell
     moving = 0
-    for dq, cmd, (side, _q_leg, dq_leg) in seen:
-        stance = LEGS["l" if side == "r" else "r"]
-        np.testing.assert_allclose(cmd.dq_ref[stance], dq[stance] if about_velocity else 0.0, atol=1e-12)
+    for dq, cmd, (side, _q_leg, dq_leg), stance_ref in seen:
+        stance_side = "l" if side == "r" else "r"
+        stance = LEGS[stance_side]
+        if reference == "plan":
+            assert stance_ref[0] == stance_side
+            np.testing.assert_allclose(cmd.dq_ref[stance], stance_ref[1], atol=1e-12)
+            assert np.abs(stance_ref[1]).max() > 0.1  # the base is carried forward at about 0.3 m/s
+        else:
+            np.testing.assert_allclose(cmd.dq_ref[stance], dq[stance] if reference == "measured" else 0.0,
+                                       atol=1e-12)
         np.testing.assert_allclose(cmd.dq_ref[LEGS[side]], dq_leg, atol=1e-12)
         moving += float(np.abs(dq[stance]).max()) > 0.1
     assert moving > 0.5 * len(seen)  # the stance joints do move: the two references differ

@@ -73,10 +73,12 @@ WBC_PARAMS = Schema((
     Param("joint_kp", "float", 0.0, "joint PD stiffness sent with the torques (eq. 15) [N m/rad]", min=0.0,
           max=100.0),
     Param("joint_kd", "float", 0.2, "joint PD damping sent with the torques [N m s/rad]", min=0.0, max=10.0),
-    Param("stance_damping_about_velocity", "bool", False, "walking: the stance joints' damping (joint_kd) acts "
-          "around their measured velocity instead of around rest: no drag on the walk (in-process, uncalibrated: "
-          "0.3 m/s planned walks 0.36 instead of 0.31; vel_scale 1.03 instead of 1.18) but less push robustness "
-          "(the push grid's sum 110 N s against 122; docs/gait.md)"),
+    Param("stance_damping_reference", "str", "rest", "walking: the velocity the stance joints' damping (joint_kd) "
+          "acts around: 'rest' (a drag on the body moving over the stance foot, which also resists a push), "
+          "'measured' (their measured velocity: no damping of the walk; vel_scale 1.03 instead of 1.18, the push "
+          "grid's sum 110 N s against 122) or 'plan' (the joint velocities that carry the base at the planned "
+          "velocity over the foot: damps a deviation from the plan; docs/gait.md)",
+          choices=("rest", "measured", "plan")),
     Param("swing_joint_kp", "float", 20.0, "swing-leg joint stiffness around the IK reference (eq. 15) [N m/rad]",
           min=0.0, max=200.0),
     Param("swing_joint_kd", "float", 0.5, "swing-leg joint damping around the IK velocity reference [N m s/rad]",

@@ -74,6 +74,7 @@ class Controller:
         self.swing_cmd = None  # (side, q_leg, dq_leg) of the swing leg's IK compensation
         self.swing_err: float | None = None
         self.stopping = False  # the plan went stale while walking: finishing the step on the last plan
+        self.stance_dq_ref = None  # (side, the stance leg's damping reference) with stance_damping_reference 'plan'
         self._stop_target_set = False
         self.stop_steps = 0  # capture steps the controller took on its own while stopping
         self._stop_start = -math.inf  # when the plan was found stale
@@ -231,6 +232,11 @@ class Controller:
         vx, vy = float(cmd[0]), float(cmd[1])
         v_cmd = (c * vx - s * vy, s * vx + c * vy)
         ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com, contact)
+        self.stance_dq_ref = None
+        if self.p.stance_damping_reference == "plan":
+            stance = next(side for side, on in ref.stance.items() if on)
+            self.stance_dq_ref = (stance, self.ik.stance_velocity(core.q, stance, np.array([v_cmd[0], v_cmd[1], 0.0]),
+                                                                  heading))
         for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
             q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
             self.swing_cmd = (side, q_leg, dq_leg)
@@ -314,9 +320,13 @@ class Controller:
                 side, q_leg, dq_leg = self.swing_cmd
                 leg = LEGS[side]
                 # the stance joints damped around rest (a drag on the body moving over the stance foot, which the
-                # QP does not know of, but which also resists a push) or around their measured velocity (no drag)
-                dq_ref = np.array(s.dq, dtype=float) if self.p.stance_damping_about_velocity else np.zeros(
-                    desc.N_JOINTS)
+                # QP does not know of, but which also resists a push), their measured velocity (no drag) or the
+                # velocity of the planned walk (stance_damping_reference)
+                how = self.p.stance_damping_reference
+                dq_ref = np.array(s.dq, dtype=float) if how == "measured" else np.zeros(desc.N_JOINTS)
+                if how == "plan" and self.stance_dq_ref is not None:
+                    st_side, st_dq = self.stance_dq_ref
+                    dq_ref[LEGS[st_side]] = st_dq
                 kp, kd = self._kp.copy(), self._kd.copy()
                 q_ref[leg], dq_ref[leg] = q_leg, dq_leg
                 kp[leg], kd[leg] = self.p.swing_joint_kp, self.p.swing_joint_kd

@@ -65,6 +65,17 @@ class LegIK:
         J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
         return q_leg.copy(), K.leg_ik_velocity(J, col, v, v_ref, yaw, self.damping)
 
+    def stance_velocity(self, q: np.ndarray, side: str, base_vel: np.ndarray, yaw: float) -> np.ndarray:
+        """The stance leg's joint velocities that carry the base at ``base_vel`` (world frame, no rotation) over the
+        foot at rest: the leg joints' share of a zero ankle velocity, the base moving at base_vel."""
+        m, d = self.model, self.data
+        fid, col = self.ankle_ids[side], self.cols[side]
+        J = pin.computeFrameJacobian(m, d, q, fid, LWA)
+        v = np.zeros(m.nv)
+        rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()  # the free flyer's v is in the base frame
+        v[0:3] = rot.T.dot(base_vel)
+        return K.leg_ik_velocity(J, col, v, np.zeros(3), yaw, self.damping)
+
     def reset(self) -> None:
         """Forget the warm starts (a new swing phase)."""
         self._previous.clear()
