@@ -36,7 +36,7 @@ def test_the_stance_velocity_keeps_the_foot_still_while_the_base_moves_at_the_gi
     data = model.createData()
     J = pin.computeFrameJacobian(model, data, q, controller.core.ankle_ids[side], pin.LOCAL_WORLD_ALIGNED)
     twist = J.dot(v)
-    assert np.linalg.norm(twist[0:3]) < 1e-2 * np.linalg.norm(base_vel)  # the ankle stays (within the damped least squares)
+    assert np.linalg.norm(twist[0:3]) < 1e-2 * np.linalg.norm(base_vel)  # the ankle stays (damped least squares)
     pitch_yaw = yaw_matrix(yaw).T.dot(twist[3:6])[1:3]  # the foot's pitch and yaw rates in the heading frame
     assert np.abs(pitch_yaw).max() < 1e-2 * np.linalg.norm(base_vel)
     assert np.abs(dq_leg).max() > 0.1 * np.linalg.norm(base_vel)  # and the joints do move
