@@ -208,8 +208,10 @@ def robustness(d, meta) -> list[str]:
     near = sum(p["impulse_Ns"] >= 0.8 * p["lipm_bound_Ns"] for p in pushes)
     out += ["", f"{near} of {len(pushes)} cells at >= 80 % of the LIPM bound (target 36 of 40). "
             f"Worst cell {worst['impulse_Ns']:.2f} N s ({worst['direction_deg']:.0f} deg, phase "
-            f"{worst['phase']:.1f}; target >= 2.0, the paper 1.2). Slats crossed: {d.get('slats_max_height_m')} m; "
-            f"mass scale walked: {d.get('mass_scale_max')}."]
+            f"{worst['phase']:.1f}; target >= 2.0, the paper 1.2; the LIPM walker's own bound there "
+            f"{worst['lipm_bound_Ns']:.2f}). Slats crossed (the bench's one-seed bisection): "
+            + (f"{100 * d['slats_max_height_m']:.1f} cm" if d.get("slats_max_height_m") is not None else "-")
+            + f"; mass scale walked: {d.get('mass_scale_max')}."]
     return out
 
 
