@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bruce_common.params import ParamValues
 from bruce_common.qp import SOLVED, make_backend
 
 LEFT, RIGHT = 0, 1  # stance side codes (FootstepPlan.STANCE_LEFT / STANCE_RIGHT)
@@ -88,14 +89,14 @@ class StepQPOutput:
 class DcmStepQP:
     """Builds eq. (5) with a fixed sparsity pattern and solves it with a backend."""
 
-    def __init__(self, p: dict):
+    def __init__(self, p: ParamValues):
         self.p = p
-        self.N = int(p["n_steps"])
+        self.N = int(p.n_steps)
         self.n = 4 * self.N + 1
         self.m = 2 * self.N + 2 * self.N + 1  # dynamics (5b, 5c), reachability (5d), eta bounds (5e)
         self.ieta = 4 * self.N
-        self.wb = np.asarray(p["w_b"], dtype=float)
-        self.wl = np.asarray(p["w_l"], dtype=float)
+        self.wb = np.asarray(p.w_b, dtype=float)
+        self.wl = np.asarray(p.w_l, dtype=float)
         self.H = np.zeros((self.n, self.n))
         self._build_hessian()
         self.A = np.zeros((self.m, self.n))
@@ -103,11 +104,11 @@ class DcmStepQP:
         self.hi = np.zeros(self.m)
         self.f = np.zeros(self.n)
         pattern = self._a_pattern()
-        self.backend = make_backend(p["solver"], self.n, pattern, self.H != 0, self._solver_settings())
+        self.backend = make_backend(p.solver, self.n, pattern, self.H != 0, self._solver_settings())
 
     def _solver_settings(self) -> dict:
-        if self.p["solver"] == "osqp":
-            return {"eps_abs": self.p["osqp_eps"], "eps_rel": self.p["osqp_eps"]}
+        if self.p.solver == "osqp":
+            return {"eps_abs": self.p.osqp_eps, "eps_rel": self.p.osqp_eps}
         return {}
 
     def ip(self, k):  # index of p_k (k = 1..N)
@@ -129,7 +130,7 @@ class DcmStepQP:
                     H[iq + d, iq + d] += 2 * self.wl[d]
                     H[ip + d, iq + d] -= 2 * self.wl[d]
                     H[iq + d, ip + d] -= 2 * self.wl[d]
-        H[self.ieta, self.ieta] = 2 * self.p["w_eta"]
+        H[self.ieta, self.ieta] = 2 * self.p.w_eta
         # Wl is diagonal in the world frame only if it is isotropic; the rotated weight
         # R Wl R^T is used when it is not (see _cost_rotation).
         self._isotropic = bool(self.wl[0] == self.wl[1] and self.wb[0] == self.wb[1])
@@ -187,7 +188,7 @@ class DcmStepQP:
             self._prepare_updates()
         A, lo, hi = self.A, self.lo, self.hi
         w = q.omega
-        t_nom, width = p["t_nom"], p["step_width"]
+        t_nom, width = p.t_nom, p.step_width
         e_nom = math.exp(w * t_nom)
         vx, vy, wz = float(q.cmd[0]), float(q.cmd[1]), float(q.cmd[2])
         p0x, p0y = float(q.p0[0]), float(q.p0[1])
@@ -221,7 +222,7 @@ class DcmStepQP:
             hi_r += (mxx + ox, mxy + oy)
         f[0] += -2 * wlx * p0x
         f[1] += -2 * wly * p0y
-        f[self.ieta] = -2 * p["w_eta"] * e_nom
+        f[self.ieta] = -2 * p.w_eta * e_nom
         self.f[:] = f
         decay = math.exp(-w * q.t0)
         A.flat[self._i_eta_col] = (-(float(q.xi[0]) - p0x) * decay, -(float(q.xi[1]) - p0y) * decay)
@@ -233,8 +234,8 @@ class DcmStepQP:
         hi[0], hi[1] = p0x, p0y
         lo[self._reach] = lo_r
         hi[self._reach] = hi_r
-        lo[4 * N], hi[4 * N] = math.exp(w * p["t_min"]), math.exp(w * p["t_max"])
-        if p["debug_checks"]:
+        lo[4 * N], hi[4 * N] = math.exp(w * p.t_min), math.exp(w * p.t_max)
+        if p.debug_checks:
             self.internal_checks(q)
         res = self.backend.solve(self.H, self.f, A, lo, hi, h_changed=False)  # H is constant
         x = res.x
@@ -268,7 +269,7 @@ class DcmStepQP:
         p, N = self.p, self.N
         A, lo, hi, f = np.zeros((self.m, self.n)), np.zeros(self.m), np.zeros(self.m), np.zeros(self.n)
         rows, I2 = self.row_blocks(), np.eye(2)
-        w, t_nom = q.omega, p["t_nom"]
+        w, t_nom = q.omega, p.t_nom
         e_nom = math.exp(w * t_nom)
         P = {k: slice(self.ip(k), self.ip(k) + 2) for k in range(1, N + 1)}
         B = {k: slice(self.ib(k), self.ib(k) + 2) for k in range(1, N + 1)}
@@ -278,7 +279,7 @@ class DcmStepQP:
         wl, wb = self.wl, self.wb
         for k in range(1, N + 1):
             R = rot2(q.heading + k * wz * t_nom)
-            l_nom, b_nom = nominal_pattern(vx, vy, w, t_nom, p["step_width"], left, wz)
+            l_nom, b_nom = nominal_pattern(vx, vy, w, t_nom, p.step_width, left, wz)
             if k == 1:  # (5b): p_1 + b_1 - (xi - p_0) e^(-omega t_0) eta = p_0
                 r = rows["5b dynamics k=1"]
                 A[r, P[1]], A[r, B[1]] = I2, I2
@@ -303,8 +304,8 @@ class DcmStepQP:
             left = not left
         r = rows["5e timing"]  # (5e): e^(omega T_min) <= eta <= e^(omega T_max)
         A[r, self.ieta] = 1.0
-        lo[r], hi[r] = math.exp(w * p["t_min"]), math.exp(w * p["t_max"])
-        f[self.ieta] = -2 * p["w_eta"] * e_nom
+        lo[r], hi[r] = math.exp(w * p.t_min), math.exp(w * p.t_max)
+        f[self.ieta] = -2 * p.w_eta * e_nom
         return A, lo, hi, f
 
     def internal_checks(self, q: StepQPInput, tol: float = 1e-9) -> None:
@@ -341,10 +342,10 @@ class DcmStepQP:
         """(l_min, l_max) in the step frame; lateral bounds keep the legs from crossing."""
         p = self.p
         if step_is_left:
-            return (np.array([-p["step_length_max"], p["step_width_min"]]),
-                    np.array([p["step_length_max"], p["step_width_max"]]))
-        return (np.array([-p["step_length_max"], -p["step_width_max"]]),
-                np.array([p["step_length_max"], -p["step_width_min"]]))
+            return (np.array([-p.step_length_max, p.step_width_min]),
+                    np.array([p.step_length_max, p.step_width_max]))
+        return (np.array([-p.step_length_max, -p.step_width_max]),
+                np.array([p.step_length_max, -p.step_width_min]))
 
     def cost(self, x: np.ndarray) -> float:
         """The objective of the last update (without its constant term)."""
@@ -379,11 +380,11 @@ class CommandFilter:
     """/cmd_vel -> the command the gait uses: clamped per axis, NaN/inf rejected,
     decays to zero when stale, and moved towards the target by a bounded amount per step."""
 
-    def __init__(self, p: dict):
+    def __init__(self, p: ParamValues):
         self.p = p
-        self.limits = np.array([p["max_vx"], p["max_vy"], p["max_wz"]])
-        self.mins = np.array([-p["max_vx_backward"], -p["max_vy"], -p["max_wz"]])
-        self.step_delta = np.array([p["cmd_step_delta_vx"], p["cmd_step_delta_vy"], p["cmd_step_delta_wz"]])
+        self.limits = np.array([p.max_vx, p.max_vy, p.max_wz])
+        self.mins = np.array([-p.max_vx_backward, -p.max_vy, -p.max_wz])
+        self.step_delta = np.array([p.cmd_step_delta_vx, p.cmd_step_delta_vy, p.cmd_step_delta_wz])
         self.target = np.zeros(3)
         self.active = np.zeros(3)
         self.last_time: float | None = None
@@ -403,7 +404,7 @@ class CommandFilter:
         return True
 
     def stale(self, now: float) -> bool:
-        return self.last_time is None or now - self.last_time > self.p["cmd_timeout_s"]
+        return self.last_time is None or now - self.last_time > self.p.cmd_timeout_s
 
     def on_step(self, now: float) -> np.ndarray:
         """Called at each touchdown: move the active command towards the target."""
@@ -416,12 +417,12 @@ class FootstepPlanner:
     """Owns the gait phase (alternating single stance, no double stance) and replans
     the next N steps with the DCM QP every tick."""
 
-    def __init__(self, p: dict):
+    def __init__(self, p: ParamValues):
         self.p = p
         self.qp = DcmStepQP(p)
         self.cmd = CommandFilter(p)
-        self.vel_scale = np.asarray(p["vel_scale"], dtype=float)
-        self.vel_offset = np.asarray(p["vel_offset"], dtype=float)
+        self.vel_scale = np.asarray(p.vel_scale, dtype=float)
+        self.vel_offset = np.asarray(p.vel_offset, dtype=float)
         self.walking = False
         self.qp_failures = 0
         self.last_qp_us = 0.0
@@ -435,11 +436,11 @@ class FootstepPlanner:
         self.phase_start = t
         self.stance_foot = np.asarray(stance_foot, dtype=float).copy()
         self.heading = heading
-        self.duration = p["t_nom"]
+        self.duration = p.t_nom
         self.step_count = 0
         self.fault = ""
         n = self.qp.N
-        self.plan = Plan(True, stance, t, 0.0, p["t_nom"], p["t_nom"], self.stance_foot.copy(),
+        self.plan = Plan(True, stance, t, 0.0, p.t_nom, p.t_nom, self.stance_foot.copy(),
                          np.tile(self.stance_foot, (n, 1)), np.zeros((n, 2)), omega, 0)
 
     def stop(self) -> None:
@@ -455,21 +456,21 @@ class FootstepPlanner:
         touchdown = False
         # Step end: time is up and the swing foot touches (after a minimum time), or a late
         # contact during the continued descent; a bounded overrun is a fault.
-        if swing_contact and elapsed >= max(p["t_min_contact"], self.duration - p["early_contact_window"]):
+        if swing_contact and elapsed >= max(p.t_min_contact, self.duration - p.early_contact_window):
             self._switch(t, feet, heading)
             elapsed = 0.0
             touchdown = True
-        elif elapsed > self.duration + p["max_overrun"]:
+        elif elapsed > self.duration + p.max_overrun:
             self.fault = f"no touchdown {elapsed - self.duration:.3f} s after the planned step end"
         remaining = self.duration - elapsed
-        if remaining > p["adapt_cutoff"] or touchdown:
+        if remaining > p.adapt_cutoff or touchdown:
             out = self.qp.update_and_solve(StepQPInput(np.asarray(xi[:2], dtype=float), self.stance_foot[:2],
                                                        elapsed, omega, self.stance, self.heading,
                                                        self.planned_velocity()))
             self.last_qp_us = out.solve_time_us
             if out.status == SOLVED and math.isfinite(out.duration):
                 z = self.stance_foot[2]
-                plan = Plan(True, self.stance, self.phase_start, elapsed, out.duration, p["t_nom"],
+                plan = Plan(True, self.stance, self.phase_start, elapsed, out.duration, p.t_nom,
                             self.stance_foot.copy(), np.c_[out.footholds, np.full(self.qp.N, z)], out.offsets,
                             omega, self.step_count)
                 self.duration = out.duration
@@ -494,7 +495,7 @@ class FootstepPlanner:
         self.stance_foot = np.asarray(feet[self.stance], dtype=float).copy()
         self.phase_start = t
         self.heading = heading
-        self.duration = self.p["t_nom"]
+        self.duration = self.p.t_nom
         self.step_count += 1
         self.fault = ""
         self.cmd.on_step(t)

@@ -10,23 +10,24 @@ import math
 
 import numpy as np
 
+from bruce_common.params import ParamValues
 from bruce_description.model import GRAVITY
 
 from .core import LEFT, RIGHT, FootstepPlanner
 
 
 class LipmWalker:
-    def __init__(self, params: dict, com_height: float, mass: float = 4.45, dt: float = 0.002):
+    def __init__(self, params: ParamValues, com_height: float, mass: float = 4.45, dt: float = 0.002):
         self.p = params
         self.z = com_height
         self.omega = math.sqrt(GRAVITY / com_height)
         self.mass = mass
         self.dt = dt
         # the ideal LIPM walks exactly the planned velocity: no whole-body velocity calibration
-        self.planner = FootstepPlanner({**params, "vel_scale": [1.0, 1.0, 1.0], "vel_offset": [0.0, 0.0, 0.0]})
+        self.planner = FootstepPlanner(params.replace(vel_scale=[1.0, 1.0, 1.0], vel_offset=[0.0, 0.0, 0.0]))
         self.t = 0.0
-        self.feet = {LEFT: np.array([0.0, params["step_width"] / 2, 0.0]),
-                     RIGHT: np.array([0.0, -params["step_width"] / 2, 0.0])}
+        self.feet = {LEFT: np.array([0.0, params.step_width / 2, 0.0]),
+                     RIGHT: np.array([0.0, -params.step_width / 2, 0.0])}
         self.stance = RIGHT
         self.c = np.zeros(2)
         self.cd = np.zeros(2)
@@ -41,9 +42,9 @@ class LipmWalker:
         self.planner.cmd.target = self.planner.cmd.active.copy()
         self.planner.cmd.last_time = math.inf  # commands never go stale in the study
         p0 = self.feet[RIGHT][:2]
-        l_nom, b_nom = nominal_pattern(cmd[0], cmd[1], self.omega, self.p["t_nom"], self.p["step_width"], True)
+        l_nom, b_nom = nominal_pattern(cmd[0], cmd[1], self.omega, self.p.t_nom, self.p.step_width, True)
         xi_end = p0 + l_nom + b_nom  # DCM at the end of this step
-        xi0 = p0 + (xi_end - p0) * math.exp(-self.omega * self.p["t_nom"])
+        xi0 = p0 + (xi_end - p0) * math.exp(-self.omega * self.p.t_nom)
         # The DCM starts on the nominal orbit; the CoM halfway between the foot and the DCM
         # (not on its own orbit: its stable dynamics converge within a few steps, see Fig. 3).
         self.c = p0 + 0.5 * (xi0 - p0)
@@ -87,7 +88,7 @@ class LipmWalker:
         return bool(np.linalg.norm(self.dcm - self.feet[self.stance][:2]) < 0.6)
 
 
-def run_push(params: dict, com_height: float, impulse: np.ndarray, t_push: float = 1.0, duration: float = 4.0,
+def run_push(params: ParamValues, com_height: float, impulse: np.ndarray, t_push: float = 1.0, duration: float = 4.0,
              cmd=(0.0, 0.0, 0.0), mass: float = 4.45, push_duration: float = 0.0) -> bool:
     """True if the LIPM walker recovers from a push of ``impulse`` [N s] at ``t_push``: instantaneous, or a
     constant force over ``push_duration`` [s] (as the whole-body robot is pushed)."""
@@ -105,7 +106,7 @@ def run_push(params: dict, com_height: float, impulse: np.ndarray, t_push: float
     return bool(np.linalg.norm(walker.cd - np.asarray(cmd[:2])) < 0.3)
 
 
-def max_recoverable_impulse(params: dict, com_height: float, direction, lo: float = 0.0, hi: float = 20.0,
+def max_recoverable_impulse(params: ParamValues, com_height: float, direction, lo: float = 0.0, hi: float = 20.0,
                             tol: float = 0.05, **kw) -> float:
     d = np.asarray(direction, dtype=float)
     d = d / np.linalg.norm(d)

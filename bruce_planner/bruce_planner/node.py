@@ -64,7 +64,7 @@ class PlannerNode:
         self.Point, self.Vector3 = Point, Vector3
         self.msg = FootstepPlan()
         self.msg.header.frame_id = "odom"
-        self.publish_gate = None if state_topic else RateGate(self.p["composed_plan_rate_hz"])
+        self.publish_gate = None if state_topic else RateGate(self.p.composed_plan_rate_hz)
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -148,7 +148,7 @@ class PlannerNode:
     def _publish_status(self) -> None:
         if self.last_state_time is not None:
             age = self.now() - self.last_state_time
-            if age > self.p["state_timeout_s"]:
+            if age > self.p.state_timeout_s:
                 self.reason = f"robot_state stale ({age:.3f} s)"
         cs = self.ControllerStatus
         s = cs(node=NODE_NAME)

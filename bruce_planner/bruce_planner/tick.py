@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from bruce_common.params import ParamValues
 from bruce_description import model as desc
 
 from .core import LEFT, RIGHT, FootstepPlanner, Plan
@@ -22,14 +23,14 @@ REPLAN_TOLERANCE_S = 1e-6  # a state this close to the next replan time counts a
 
 
 class PlannerTick:
-    def __init__(self, p: dict, robot: desc.RobotModel | None = None):
+    def __init__(self, p: ParamValues, robot: desc.RobotModel | None = None):
         self.p = p
         self.core = FootstepPlanner(p)
         robot = robot or desc.default_model()
         self.model, self.data = robot.pin_model, robot.pin_data()
         self.sole = {LEFT: robot.frame_id(desc.SOLE_FRAMES["l"]), RIGHT: robot.frame_id(desc.SOLE_FRAMES["r"])}
         self._q = pin.neutral(self.model)
-        self.period = 1.0 / p["replan_rate_hz"]
+        self.period = 1.0 / p.replan_rate_hz
         self.last_t = -math.inf
 
     def due(self, t: float) -> bool:
