@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from bruce_common.params import ParamValues
 from bruce_description import model as desc
 from bruce_description.state import RobotStateData
 
@@ -58,9 +59,9 @@ def cross(a, b) -> np.ndarray:
 
 
 class ComplementaryEstimator:
-    def __init__(self, params: dict, robot: desc.RobotModel | None = None):
+    def __init__(self, params: ParamValues, robot: desc.RobotModel | None = None):
         self.p = params
-        self.robot = robot or desc.model_from_param(params.get("model_file", ""))
+        self.robot = robot or desc.model_from_param(params.model_file)
         self.model = self.robot.pin_model
         self.data = self.model.createData()
         self.point_frames = {s: [self.robot.frame_id(f) for f in desc.CONTACT_FRAMES[s]] for s in SIDES}
@@ -136,7 +137,7 @@ class ComplementaryEstimator:
             return self.state
         st = self.state
         dt = 0.0 if self._last_time is None else s.time - self._last_time
-        if dt < 0 or dt > self.p["max_dt"]:
+        if dt < 0 or dt > self.p.max_dt:
             dt = 0.0  # first sample, time jump or reset: do not integrate over it
         self._last_time = s.time
         self.last_input_time = s.time
@@ -155,7 +156,7 @@ class ComplementaryEstimator:
 
     def check_stale(self, now: float) -> bool:
         """Flag the estimate invalid when no input arrived for input_timeout_s."""
-        if self.last_input_time is None or now - self.last_input_time > self.p["input_timeout_s"]:
+        if self.last_input_time is None or now - self.last_input_time > self.p.input_timeout_s:
             self.invalidate("no input yet" if self.last_input_time is None else
                             f"inputs stale for {now - self.last_input_time:.3f} s")
             return True
@@ -179,16 +180,16 @@ class ComplementaryEstimator:
         pitch from it (yaw zero); the estimate is invalid until then. A robot that is
         moved while starting up restarts the window."""
         st = self.state
-        if (abs(math.sqrt(s.accel @ s.accel) - GRAVITY) > self.p["init_accel_tolerance"]
-                or math.sqrt(s.gyro @ s.gyro) > self.p["init_gyro_tolerance"]):
+        if (abs(math.sqrt(s.accel @ s.accel) - GRAVITY) > self.p.init_accel_tolerance
+                or math.sqrt(s.gyro @ s.gyro) > self.p.init_gyro_tolerance):
             self._init_accel.clear()
         else:
             self._init_accel.append(s.accel.copy())
         st.valid, st.reason, st.time = False, "initialising attitude", s.time
-        if len(self._init_accel) < self.p["init_samples"]:
+        if len(self._init_accel) < self.p.init_samples:
             return st
         self._init_orientation(np.mean(self._init_accel, axis=0))
-        if self.p["init_height_from_feet"]:  # the lowest sole point defines the ground, z = 0
+        if self.p.init_height_from_feet:  # the lowest sole point defines the ground, z = 0
             self._update_kinematics(s)
             low = min(float((st.base_rot @ self._pts[side][k])[2]) for side in SIDES for k in (0, 1))
             st.base_pos[2] = -low
@@ -213,9 +214,9 @@ class ComplementaryEstimator:
         if self._debounced["l"] < 0 or self._debounced["r"] < 0:
             return False
         w = s.gyro - self.gyro_bias
-        if w @ w > p["gyro_bias_still_rate"] ** 2:
+        if w @ w > p.gyro_bias_still_rate ** 2:
             return False
-        return abs(math.sqrt(s.accel @ s.accel) - GRAVITY) < p["gyro_bias_still_accel"]
+        return abs(math.sqrt(s.accel @ s.accel) - GRAVITY) < p.gyro_bias_still_accel
 
     def _update_orientation(self, s: EstimatorSample, dt: float) -> None:
         st, p = self.state, self.p
@@ -223,8 +224,8 @@ class ComplementaryEstimator:
         learn = self._still(s)
         self.bias_learning_samples += learn
         st.base_rot = K.attitude_step(st.base_rot, s.gyro, self.gyro_bias, s.accel, self._acc_kin,
-                                      p["accel_compensation_tc"] > 0.0, p["orientation_gain"], p["gyro_bias_gain"],
-                                      learn, p["accel_gate"], GRAVITY, dt, omega_body, angvel)
+                                      p.accel_compensation_tc > 0.0, p.orientation_gain, p.gyro_bias_gain,
+                                      learn, p.accel_gate, GRAVITY, dt, omega_body, angvel)
         self._omega_body = omega_body
         st.base_angvel = angvel
 
@@ -245,7 +246,7 @@ class ComplementaryEstimator:
             placement = pin.updateFramePlacement(m, d, fid)
             K.foot_points(placement.rotation, placement.translation, pin.getFrameVelocity(m, d, fid, lwa).vector,
                           self._foot_offsets[side], self._pts[side], self._pts_vel[side])
-        if self.p["dcm_angular_momentum"]:  # last: this pass adds the base's rotation to the velocities
+        if self.p.dcm_angular_momentum:  # last: this pass adds the base's rotation to the velocities
             self._L_b = self.angular_momentum_base(s.dq, self._omega_body)
 
     def angular_momentum_base(self, dq: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
@@ -262,7 +263,7 @@ class ComplementaryEstimator:
         when only that switch is closed, the sole centre when both are. A new anchor
         (touchdown, or the foot rolling onto its toe or heel) is placed where the
         current estimate puts that point, so hand-overs do not jump."""
-        n_on, n_off = self.p["contact_debounce_on"], self.p["contact_debounce_off"]
+        n_on, n_off = self.p.contact_debounce_on, self.p.contact_debounce_off
         st = self.state
         for i, side in enumerate(SIDES):
             toe, heel = bool(contacts[2 * i]), bool(contacts[2 * i + 1])
@@ -304,9 +305,9 @@ class ComplementaryEstimator:
             anchor = 0.5 * (self.anchors[a] + self.anchors[b])
         v_kin = np.empty(3)
         self.slip_samples += K.kinematic_correction(pos, vel, rot, self._omega_body, r, v_r, anchor, dt,
-                                                    p["velocity_gain"], p["position_gain"], p["slip_velocity_gate"],
+                                                    p.velocity_gain, p.position_gain, p.slip_velocity_gate,
                                                     v_kin)
-        tc = p["accel_compensation_tc"]
+        tc = p.accel_compensation_tc
         if tc > 0.0 and dt > 0:
             if self._v_kin_prev is not None:
                 self._acc_kin += (dt / (tc + dt)) * ((v_kin - self._v_kin_prev) / dt - self._acc_kin)
@@ -314,7 +315,7 @@ class ComplementaryEstimator:
         # CoM height above the stance ground (the anchors' height), for omega
         cb = self._com_b
         com_z = pos[2] + rot[2, 0] * cb[0] + rot[2, 1] * cb[1] + rot[2, 2] * cb[2]
-        st.com_height = max(com_z - float(anchor[2]), p["min_com_height"])
+        st.com_height = max(com_z - float(anchor[2]), p.min_com_height)
 
     def _update_com(self) -> None:
         st = self.state
@@ -323,7 +324,7 @@ class ComplementaryEstimator:
                     com_vel)
         st.com_pos, st.com_vel = com_pos, com_vel
         st.omega = omega = math.sqrt(GRAVITY / st.com_height)
-        if self.p["dcm_angular_momentum"]:
+        if self.p.dcm_angular_momentum:
             # The angular momentum about the stance point over m h is c' + (L x e_z) / (m h): it changes only by
             # gravity's moment (m g (c - p)), whatever the legs do, while c' also carries the reaction to the swing
             # leg's motion, which a LIPM (and the planner's prediction) does not have.

@@ -68,7 +68,7 @@ class EstimatorNode:
         self.imu_ns = self.contacts_ns = -1  # the stamps of the latest IMU and foot-switch samples
         self._pending = None  # sync_inputs_by_stamp: a joint state waiting for its stamp's IMU / foot switches
         self.last_input_time: float | None = None
-        self.input_watch = StaleWatch(self.p["input_timeout_s"])  # this process's own stall is not a silent input
+        self.input_watch = StaleWatch(self.p.input_timeout_s)  # this process's own stall is not a silent input
         self.input_wall_time = 0.0
         self.count = 0
         self.joint_gaps = GapMeter()  # the longest wall-clock time between two joint states received
@@ -79,8 +79,8 @@ class EstimatorNode:
         # raw subscriptions: the fields are read from the CDR bytes (bruce_common.cdr), not converted into
         # Python messages (saves 10-40 us a message); an unexpected layout falls back to rclpy's conversion
         # best-effort readers take the hardware's best-effort sensor streams (and a reliable writer's)
-        depth = self.p["sensor_queue_depth"]
-        sensor = _qos(depth) if self.p["sensor_qos_reliable"] else ros_runtime.sensor_qos(depth)
+        depth = self.p.sensor_queue_depth
+        sensor = _qos(depth) if self.p.sensor_qos_reliable else ros_runtime.sensor_qos(depth)
         n.create_subscription(Imu, "imu", self._on_imu_raw, sensor, raw=True)
         n.create_subscription(FootContacts, "foot_contacts", self._on_contacts_raw, sensor, raw=True)
         n.create_subscription(JointState, "joint_states", self._on_joints_raw, sensor, raw=True)
@@ -102,7 +102,7 @@ class EstimatorNode:
         self.trace = None  # a container's EventTrace (trace_file): the raw callbacks' arrival times
         self.on_estimate = None  # a container's in-process consumer: called with each estimate, first
         self.on_repeat = None  # ... and when a sample repeats the last instant (nothing new to estimate)
-        self.publish_gate = RateGate(self.p["composed_state_rate_hz"]) if composed else None
+        self.publish_gate = RateGate(self.p.composed_state_rate_hz) if composed else None
 
     def _fallback(self, kind: str, data: bytes):
         from rclpy.serialization import deserialize_message
@@ -165,7 +165,7 @@ class EstimatorNode:
 
     def _joints(self, stamp, names, position, velocity, t0: float) -> None:
         self.joint_gaps.tick()
-        if self.p["sync_inputs_by_stamp"]:
+        if self.p.sync_inputs_by_stamp:
             k = _ns(stamp.sec, stamp.nanosec)
             if self.imu_ns < k or self.contacts_ns < k:
                 if self._pending is not None:  # its IMU or foot switches never came: the latest ones
@@ -223,7 +223,7 @@ class EstimatorNode:
         state_to_msg(est, m)
         self.pub_state.publish(m)
         self.count += 1
-        if self.count % self.p["odom_decimation"] == 0:
+        if self.count % self.p.odom_decimation == 0:
             od = self.odom
             od.header.stamp = stamp
             od.pose.pose = m.base_pose
