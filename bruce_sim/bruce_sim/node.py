@@ -61,21 +61,21 @@ class SimNode:
         self.log = self.node.get_logger()
         self.p = p = declare_and_load(self.node, SIM_PARAMS)
         self.sim = SimPhysics(p)
-        self.lockstep = p["time_mode"] == "lockstep"
+        self.lockstep = p.time_mode == "lockstep"
         self.period = self.sim.control_period
         self.latest_cmd_stamp = -math.inf
         self.latency = LatencyHistogram()  # wall time, tick k's sensors published -> its command, whole run
-        self.trace = EventTrace() if p["trace_file"] else None
+        self.trace = EventTrace() if p.trace_file else None
         if self.trace is not None:
             self.trace.watch_gc()
         self.published_at: dict[int, float] = {}  # tick stamp [ns] -> wall time of its publication
         self.stats = {"lockstep_timeouts": 0, "rejected_commands": 0, "accepted_commands": 0,
                       "future_commands": 0, "late_commands": 0, "ticks": 0, "rtf": 0.0}
-        self.paused = p["start_paused"]
+        self.paused = p.start_paused
         self.pending_steps = 0
-        self.waiting_for_first_command = p["wait_for_first_command"]
-        self.clock_every = max(1, round(1.0 / (p["clock_rate_hz"] * self.period)))
-        self.gt_every = max(1, round(1.0 / (p["ground_truth_rate_hz"] * self.period)))
+        self.waiting_for_first_command = p.wait_for_first_command
+        self.clock_every = max(1, round(1.0 / (p.clock_rate_hz * self.period)))
+        self.gt_every = max(1, round(1.0 / (p.ground_truth_rate_hz * self.period)))
         self._rtf_ref = (time.perf_counter(), self.sim.time)
         self.stop_event = None  # set by main(): SIGINT/SIGTERM and the viewer's window end the node
 
@@ -96,16 +96,16 @@ class SimNode:
         n.create_service(Trigger, "sim/reset", self._on_reset)
         n.create_service(StepSim, "sim/step", self._on_step)
         steady = ros_runtime.steady_clock()
-        self.wall_period = self.period / p["real_time_factor"]
+        self.wall_period = self.period / p.real_time_factor
         # lockstep: a timeout timer advances a tick whose command does not come; the ticks themselves are
         # run by run() (realtime: at absolute deadlines; lockstep: by the command callback)
-        self.timeout_timer = (n.create_timer(p["lockstep_timeout_s"], self._on_lockstep_timeout, clock=steady)
+        self.timeout_timer = (n.create_timer(p.lockstep_timeout_s, self._on_lockstep_timeout, clock=steady)
                               if self.lockstep else None)
         # the reports run in the slack of the control period: after a tick's command is in (one per tick), or
         # by a slow backstop timer while no commands come
         self.housekeeping = Housekeeping()
         self.next_tick_wall = math.inf  # realtime: the next tick's wall deadline (perf_counter), for the reports
-        self.housekeeping.every(1.0 / p["diagnostics_rate_hz"], self.publish_diagnostics)
+        self.housekeeping.every(1.0 / p.diagnostics_rate_hz, self.publish_diagnostics)
         self.housekeeping.trace = self.trace
         self.housekeeping.start_backstop(n)  # no commands (waiting, paused, a stalled controller): reports go out
 
@@ -115,8 +115,8 @@ class SimNode:
         self.msg_imu = Imu()
         self.msg_imu.header.frame_id = "imu_link"
         self.msg_imu.orientation_covariance[0] = -1.0  # no orientation: gyro + accelerometer only
-        if p["sensor_noise"]:
-            g, a = p["gyro_noise_std"] ** 2, p["accel_noise_std"] ** 2
+        if p.sensor_noise:
+            g, a = p.gyro_noise_std ** 2, p.accel_noise_std ** 2
             self.msg_imu.angular_velocity_covariance = [g, 0.0, 0.0, 0.0, g, 0.0, 0.0, 0.0, g]
             self.msg_imu.linear_acceleration_covariance = [a, 0.0, 0.0, 0.0, a, 0.0, 0.0, 0.0, a]
         self.msg_contacts = FootContacts()
@@ -126,7 +126,7 @@ class SimNode:
         self.msg_com = PointStamped()
         self.msg_com.header.frame_id = "world"
         self._rclpy = rclpy
-        self.viewer = self._open_viewer() if p["viewer"] else None
+        self.viewer = self._open_viewer() if p.viewer else None
         self.log.info(
             f"bruce_sim up: terrain={p['terrain']} mode={p['time_mode']} "
             f"rate={p['control_rate_hz']:.0f} Hz dt={p['physics_dt']} substeps={self.sim.substeps}")
@@ -157,7 +157,7 @@ class SimNode:
                              f"{self.sim.time:.4f} s", throttle_duration_sec=1.0)
             return
         try:
-            cmd = parse_command(mode, names, *arrays, stamp, self.p["kp_max"], self.p["kd_max"])
+            cmd = parse_command(mode, names, *arrays, stamp, self.p.kp_max, self.p.kd_max)
         except CommandRejected as exc:
             self.stats["rejected_commands"] += 1
             self.log.warning(f"rejected /joint_commands: {exc}", throttle_duration_sec=1.0)
@@ -196,7 +196,7 @@ class SimNode:
         self.sim.reset()
         self.latest_cmd_stamp = -math.inf
         self.published_at.clear()
-        self.waiting_for_first_command = self.p["wait_for_first_command"]
+        self.waiting_for_first_command = self.p.wait_for_first_command
         self.publish_tick()
         resp.success, resp.message = True, "reset to the stand keyframe"
         return resp
@@ -275,7 +275,7 @@ class SimNode:
             self.trace.mark(SIM_PUB, key)
         if len(self.published_at) > PUBLISH_TIMES_KEPT:
             del self.published_at[next(iter(self.published_at))]
-        if self.p["publish_ground_truth"] and k % self.gt_every == 0:
+        if self.p.publish_ground_truth and k % self.gt_every == 0:
             self._publish_ground_truth(self.sim.ground_truth(), stamp)
 
     def _publish_ground_truth(self, gt, stamp) -> None:
@@ -309,7 +309,7 @@ class SimNode:
         st.message = ("damping: command watchdog" if self.sim.watchdog.stale(self.sim.time)
                       else "damping: commanded" if damping else "direct force")
         vals = {"sim_time": f"{self.sim.time:.3f}", "real_time_factor": f"{self.stats['rtf']:.3f}",
-                "time_mode": self.p["time_mode"], "terrain": self.p["terrain"],
+                "time_mode": self.p.time_mode, "terrain": self.p.terrain,
                 "control_rate_hz": f"{self.p['control_rate_hz']:.0f}",
                 "ticks": str(self.stats["ticks"]),
                 "lockstep_timeouts": str(self.stats["lockstep_timeouts"]),
@@ -363,7 +363,7 @@ class SimNode:
         finally:
             ros_runtime.shutdown(executor, self.node)
             if self.trace is not None:
-                self.trace.save(self.p["trace_file"])
+                self.trace.save(self.p.trace_file)
         return 0
 
     # viewer -----------------------------------------------------------------

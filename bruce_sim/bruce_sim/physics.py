@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from bruce_common.params import ParamValues
 from bruce_description import model as desc
 from bruce_description.joint_command import (
     MODE_DAMPING,
@@ -60,11 +61,11 @@ _DAMPING = ActuatorCommand(mode=MODE_DAMPING)
 
 
 class SimPhysics:
-    def __init__(self, params: dict, robot: desc.RobotModel | None = None):
+    def __init__(self, params: ParamValues, robot: desc.RobotModel | None = None):
         self.params = params
-        self.robot = robot or desc.model_from_param(params.get("model_file", ""))
+        self.robot = robot or desc.model_from_param(params.model_file)
         spec = self.robot.mj_spec()
-        spec.option.timestep = params["physics_dt"]
+        spec.option.timestep = params.physics_dt
         self.free_bodies = build_scene(spec, params)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -93,10 +94,10 @@ class SimPhysics:
         self._touch_view = d.sensordata[self._touch[0]:self._touch[-1] + 1]
         if list(self._touch) != list(range(self._touch[0], self._touch[0] + 4)):
             raise RuntimeError("touch sensors must be contiguous in sensordata")
-        self.substeps = max(1, round(1.0 / (params["control_rate_hz"] * params["physics_dt"])))
-        self.control_period = self.substeps * params["physics_dt"]
-        self.rng = np.random.default_rng(params["seed"])
-        self.watchdog = CommandWatchdog(params["command_timeout_s"])
+        self.substeps = max(1, round(1.0 / (params.control_rate_hz * params.physics_dt)))
+        self.control_period = self.substeps * params.physics_dt
+        self.rng = np.random.default_rng(params.seed)
+        self.watchdog = CommandWatchdog(params.command_timeout_s)
         self.command = _DAMPING
         self._loaded: ActuatorCommand | None = None
         self.tau = np.zeros(desc.N_JOINTS)
@@ -116,11 +117,11 @@ class SimPhysics:
         robot_bodies = [m.body(n).id for n in [desc.BASE_BODY] + [
             f"{j}_link_{s}" for s in desc.SIDES for j in
             ("hip_yaw", "hip_pitch", "hip_roll", "knee_pitch", "ankle_pitch")]]
-        scale = p["mass_scale"]
+        scale = p.mass_scale
         if scale != 1.0:
             m.body_mass[robot_bodies] *= scale
             m.body_inertia[robot_bodies] *= scale
-        m.dof_damping[6:6 + desc.N_JOINTS] = p["joint_damping"]
+        m.dof_damping[6:6 + desc.N_JOINTS] = p.joint_damping
         mujoco.mj_setConst(m, self.data)
 
     # state ----------------------------------------------------------------
@@ -142,21 +143,21 @@ class SimPhysics:
         self._push = None
         d.xfrc_applied[:] = 0.0
         p = self.params
-        if p["settle_time_s"] > 0:
+        if p.settle_time_s > 0:
             n = desc.N_JOINTS
             settle = ActuatorCommand(MODE_DIRECT_FORCE, self.robot.stand_joint_positions, np.zeros(n), np.zeros(n),
-                                     np.full(n, p["settle_kp"]), np.full(n, p["settle_kd"]))
+                                     np.full(n, p.settle_kp), np.full(n, p.settle_kd))
             self._load_actuators(settle)
-            mujoco.mj_step(m, d, max(1, round(p["settle_time_s"] / p["physics_dt"])))
+            mujoco.mj_step(m, d, max(1, round(p.settle_time_s / p.physics_dt)))
             d.time = 0.0
             mujoco.mj_forward(m, d)
         self.command = _DAMPING
         self._loaded = None
         self._imu_mean_valid = False  # until the first period after the reset: the instantaneous sample
-        self.watchdog = CommandWatchdog(p["command_timeout_s"])
-        if self.params["sensor_noise"]:
-            self.gyro_bias = self.rng.normal(0.0, self.params["gyro_bias_std"], 3)
-            self.accel_bias = self.rng.normal(0.0, self.params["accel_bias_std"], 3)
+        self.watchdog = CommandWatchdog(p.command_timeout_s)
+        if self.params.sensor_noise:
+            self.gyro_bias = self.rng.normal(0.0, self.params.gyro_bias_std, 3)
+            self.accel_bias = self.rng.normal(0.0, self.params.accel_bias_std, 3)
 
     def set_command(self, cmd: ActuatorCommand) -> None:
         """Latest valid command; feeds the watchdog at the current sim time."""
@@ -192,7 +193,7 @@ class SimPhysics:
         if cmd.mode == MODE_DAMPING:
             d.ctrl[:n] = 0.0
             m.actuator_biasprm[:n, 1] = 0.0
-            m.actuator_biasprm[:n, 2] = -self.params["damping_kd"]
+            m.actuator_biasprm[:n, 2] = -self.params.damping_kd
         else:
             d.ctrl[:n] = cmd.kp * cmd.q_ref + cmd.kd * cmd.dq_ref + cmd.tau_ff
             m.actuator_biasprm[:n, 1] = -cmd.kp
@@ -208,7 +209,7 @@ class SimPhysics:
         cmd = _DAMPING if self.watchdog.stale(d.time) else self.command
         if cmd is not self._loaded:
             self._load_actuators(cmd)
-        average = self.params["imu_average"]
+        average = self.params.imu_average
         if self._push is None and not average:
             mujoco.mj_step(m, d, n)
         else:
@@ -255,15 +256,15 @@ class SimPhysics:
         else:
             gyro = self._gyro_view.copy()
             accel = self._accel_view.copy()
-        contacts = self._touch_view > p["contact_force_threshold"]
-        if p["sensor_noise"]:
+        contacts = self._touch_view > p.contact_force_threshold
+        if p.sensor_noise:
             rng = self.rng
-            q += rng.normal(0.0, p["encoder_noise_std"], q.shape)
-            if p["encoder_resolution"] > 0:
-                q = np.round(q / p["encoder_resolution"]) * p["encoder_resolution"]
-            dq += rng.normal(0.0, p["velocity_noise_std"], dq.shape)
-            gyro += self.gyro_bias + rng.normal(0.0, p["gyro_noise_std"], 3)
-            accel += self.accel_bias + rng.normal(0.0, p["accel_noise_std"], 3)
+            q += rng.normal(0.0, p.encoder_noise_std, q.shape)
+            if p.encoder_resolution > 0:
+                q = np.round(q / p.encoder_resolution) * p.encoder_resolution
+            dq += rng.normal(0.0, p.velocity_noise_std, dq.shape)
+            gyro += self.gyro_bias + rng.normal(0.0, p.gyro_noise_std, 3)
+            accel += self.accel_bias + rng.normal(0.0, p.accel_noise_std, 3)
         return SensorReading(self.time, q, dq, self.tau.copy(), gyro, accel, contacts)
 
     def ground_truth(self) -> GroundTruth:
