@@ -240,7 +240,7 @@ class EstimatorNode:
             return
         st = self.core.state
         if st.valid or not st.reason.startswith("inputs stale"):
-            self.core.invalidate(f"inputs stale for more than {self.p['input_timeout_s']:.3f} s")
+            self.core.invalidate(f"inputs stale for more than {self.p.input_timeout_s:.3f} s")
             self.log.warning(st.reason)
         self._publish(st, self.msg.header.stamp)
 

@@ -128,8 +128,8 @@ class SimNode:
         self._rclpy = rclpy
         self.viewer = self._open_viewer() if p.viewer else None
         self.log.info(
-            f"bruce_sim up: terrain={p['terrain']} mode={p['time_mode']} "
-            f"rate={p['control_rate_hz']:.0f} Hz dt={p['physics_dt']} substeps={self.sim.substeps}")
+            f"bruce_sim up: terrain={p.terrain} mode={p.time_mode} "
+            f"rate={p.control_rate_hz:.0f} Hz dt={p.physics_dt} substeps={self.sim.substeps}")
         self.publish_tick()
 
     # commands -------------------------------------------------------------
@@ -310,7 +310,7 @@ class SimNode:
                       else "damping: commanded" if damping else "direct force")
         vals = {"sim_time": f"{self.sim.time:.3f}", "real_time_factor": f"{self.stats['rtf']:.3f}",
                 "time_mode": self.p.time_mode, "terrain": self.p.terrain,
-                "control_rate_hz": f"{self.p['control_rate_hz']:.0f}",
+                "control_rate_hz": f"{self.p.control_rate_hz:.0f}",
                 "ticks": str(self.stats["ticks"]),
                 "lockstep_timeouts": str(self.stats["lockstep_timeouts"]),
                 "late_commands": str(self.stats["late_commands"]),
