@@ -17,6 +17,7 @@ import math
 import sys
 from pathlib import Path
 
+from bruce_common.params import ParamValues
 from bruce_description import model as desc
 
 from .config import DRIVER_PARAMS, NODE_NAME
@@ -73,7 +74,7 @@ def inspect(bus: BearBus, ids) -> list[dict]:
     return rows
 
 
-def differences(row: dict, k: int, p: dict) -> list[str]:
+def differences(row: dict, k: int, p: ParamValues) -> list[str]:
     """What bruce-bear-driver's start-up would change on this motor (the k-th of motor_ids)."""
     c = row["cfg"]
     if not c:
@@ -133,26 +134,26 @@ def main(argv=None) -> int:
     except (ParameterError, OSError) as exc:
         print(f"bruce-bear-check: {exc}", file=sys.stderr)
         return 2
-    port_name = args.port or p["port"]
-    ids = args.ids or p["motor_ids"]
-    robot_ids = list(ids) == list(p["motor_ids"])  # the driver's ids: joint names and start-up values apply
+    port_name = args.port or p.port
+    ids = args.ids or p.motor_ids
+    robot_ids = list(ids) == list(p.motor_ids)  # the driver's ids: joint names and start-up values apply
     names = list(desc.JOINT_NAMES) if robot_ids else [""] * len(ids)
     try:
         import serial
 
-        port = serial.Serial(port_name, args.baud or p["baud"], timeout=READ_TIMEOUT_S,
-                             write_timeout=p["write_timeout_s"])
+        port = serial.Serial(port_name, args.baud or p.baud, timeout=READ_TIMEOUT_S,
+                             write_timeout=p.write_timeout_s)
     except (OSError, ValueError) as exc:
         print(f"bruce-bear-check: cannot open {port_name}: {exc}", file=sys.stderr)
         return 2
     try:
-        bus = ReadOnlyBus(port, timeout_s=args.timeout or p["bus_timeout_s"],
-                          retries=p["bus_retries"] if args.retries is None else args.retries,
-                          write_timeout_s=p["write_timeout_s"])
+        bus = ReadOnlyBus(port, timeout_s=args.timeout or p.bus_timeout_s,
+                          retries=p.bus_retries if args.retries is None else args.retries,
+                          write_timeout_s=p.write_timeout_s)
         rows = inspect(bus, ids)
     finally:
         port.close()
-    print(f"bruce-bear-check: {port_name} at {args.baud or p['baud']} baud, read only (nothing was written)")
+    print(f"bruce-bear-check: {port_name} at {args.baud or p.baud} baud, read only (nothing was written)")
     print(table(rows, names))
     ok = True
     for k, row in enumerate(rows):

@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bruce_common.params import ParamValues
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, ActuatorCommand
 
@@ -98,14 +99,14 @@ class StartupError(RuntimeError):
     pass
 
 
-def config_packets(p: dict, k: int) -> list:
+def config_packets(p: ParamValues, k: int) -> list:
     """The config packets of start-up steps 5-7 for the k-th motor (``p``: the driver's
     parameters): [loop gains, force gains, limits], each [(register, value)]."""
     loop = [(reg, float(v)) for regs, key in LOOP_GAIN_REGS for reg, v in zip(regs, p[key], strict=True)]
-    force = [(Cfg.P_FORCE, FORCE_P), (Cfg.I_FORCE, FORCE_I), (Cfg.D_FORCE, float(p["damping_kd"]))]
-    limits = [(Cfg.LIMIT_POS_MIN, float(p["motor_position_min"][k])),
-              (Cfg.LIMIT_POS_MAX, float(p["motor_position_max"][k])),
-              (Cfg.LIMIT_VEL_MAX, float(p["motor_velocity_max"])), (Cfg.LIMIT_I_MAX, float(p["i_max"]))]
+    force = [(Cfg.P_FORCE, FORCE_P), (Cfg.I_FORCE, FORCE_I), (Cfg.D_FORCE, float(p.damping_kd))]
+    limits = [(Cfg.LIMIT_POS_MIN, float(p.motor_position_min[k])),
+              (Cfg.LIMIT_POS_MAX, float(p.motor_position_max[k])),
+              (Cfg.LIMIT_VEL_MAX, float(p.motor_velocity_max)), (Cfg.LIMIT_I_MAX, float(p.i_max))]
     return [loop, force, limits]
 
 
@@ -132,22 +133,22 @@ class DriverStats:
 
 
 class BearDriver:
-    def __init__(self, bus: BearBus, p: dict, clock=time.monotonic, sleep=time.sleep):
+    def __init__(self, bus: BearBus, p: ParamValues, clock=time.monotonic, sleep=time.sleep):
         self.bus = bus
         self.p = p
         self.clock = clock
         self.sleep = sleep
-        self.ids = [int(i) for i in p["motor_ids"]]
+        self.ids = [int(i) for i in p.motor_ids]
         if len(self.ids) != desc.N_JOINTS:
             raise ValueError(f"bruce_bear_driver.motor_ids: need {desc.N_JOINTS} ids, got {len(self.ids)}")
-        self.tx = Transmission(p["homing_offsets"], p["torque_constant"], p["i_max"], p["i_margin"])
-        self.q_min = np.asarray(p["position_min"], dtype=float)
-        self.q_max = np.asarray(p["position_max"], dtype=float)
-        self.b_min = np.asarray(p["motor_position_min"], dtype=float)
-        self.b_max = np.asarray(p["motor_position_max"], dtype=float)
-        self.v_max = float(p["velocity_max"])
-        self.v_goal_limit = max(0.0, float(p["motor_velocity_max"]) - float(p["velocity_margin"]))
-        self.filter_weight = float(p["encoder_filter_weight"])
+        self.tx = Transmission(p.homing_offsets, p.torque_constant, p.i_max, p.i_margin)
+        self.q_min = np.asarray(p.position_min, dtype=float)
+        self.q_max = np.asarray(p.position_max, dtype=float)
+        self.b_min = np.asarray(p.motor_position_min, dtype=float)
+        self.b_max = np.asarray(p.motor_position_max, dtype=float)
+        self.v_max = float(p.velocity_max)
+        self.v_goal_limit = max(0.0, float(p.motor_velocity_max) - float(p.velocity_margin))
+        self.filter_weight = float(p.encoder_filter_weight)
         self.state, self.reason = INIT, "not started"
         self.command: ActuatorCommand | None = None
         self.command_time = -math.inf
@@ -176,22 +177,22 @@ class BearDriver:
             reply = self._ping(mid)
             if reply is None:
                 raise StartupError(f"BEAR motor {self._name(mid)} does not answer the ping")
-        self._wait_estop(p["estop_wait_s"] if estop_wait_s is None else estop_wait_s)
+        self._wait_estop(p.estop_wait_s if estop_wait_s is None else estop_wait_s)
         self._clear_errors()
         self._configure()
         got = None
-        for _ in range(p["ping_attempts"]):  # start-up is not time-critical: a slow first reply is no fault
+        for _ in range(p.ping_attempts):  # start-up is not time-critical: a slow first reply is no fault
             got = self.bus.bulk(self.ids, READ_REGS, WRITE_REGS, [(0.0, 0.0, 0.0)] * len(self.ids))
             if got is not None:
                 break
         if got is None:
-            raise StartupError(f"the first bulk transaction failed {p['ping_attempts']} times")
+            raise StartupError(f"the first bulk transaction failed {p.ping_attempts} times")
         self._read(got, self.clock())
         self._set(STANDBY, "torques disabled until the controller commands")
 
     def _ping(self, mid: int):
         reply = None
-        for _ in range(self.p["ping_attempts"]):
+        for _ in range(self.p.ping_attempts):
             reply = self.bus.ping(mid)
             if reply is not None:
                 break
@@ -218,7 +219,7 @@ class BearDriver:
                 break
             if self.clock() >= t_end:
                 raise StartupError(f"E-stop still engaged after {wait_s:.1f} s at start-up (motors {latched})")
-            self.sleep(1.0 / self.p["estop_poll_hz"])
+            self.sleep(1.0 / self.p.estop_poll_hz)
 
     def _clear_errors(self) -> None:
         for mid in self.ids:
@@ -236,7 +237,7 @@ class BearDriver:
 
     def _configure(self) -> None:
         """Steps 4-8: mode alone and read back, then gains and limits, read back."""
-        attempts = self.p["config_attempts"]
+        attempts = self.p.config_attempts
         for mid in self.ids:
             mode = None
             for _ in range(attempts):
@@ -317,7 +318,7 @@ class BearDriver:
         if got is None:
             self.stats.failed_cycles += 1
             self.stats.consecutive_failures += 1
-            if self.stats.consecutive_failures > p["max_failed_cycles"] and self.state not in (FAULT, ESTOP):
+            if self.stats.consecutive_failures > p.max_failed_cycles and self.state not in (FAULT, ESTOP):
                 self.fault(f"{self.stats.consecutive_failures} bulk transactions failed in a row")
             reading = None
         else:
@@ -371,7 +372,7 @@ class BearDriver:
         robin): 3 (or error bit 3) = E-stop; a motor no longer enabled while it should be = FAULT."""
         if now < self._poll_next:
             return
-        self._poll_next = now + 1.0 / self.p["estop_poll_hz"]
+        self._poll_next = now + 1.0 / self.p.estop_poll_hz
         mid = self.ids[self._poll_idx % len(self.ids)]
         self._poll_idx += 1
         got = self.bus.read(mid, POLL_REGS)
@@ -387,7 +388,7 @@ class BearDriver:
             self.fault(f"motor {mid}: torque_enable {te} (critical error), errors: {error_text(err & 0x7F)}")
         elif self.state in (RUNNING, DAMPING) and te != TORQUE_ENABLED:
             self.fault(f"motor {mid}: torque_enable {te} while enabled (reset or brown-out?)")
-        if temp > self.p["temperature_max"] and self.state == RUNNING:
+        if temp > self.p.temperature_max and self.state == RUNNING:
             self._damp(f"motor {mid} at {temp:.0f} C")
 
     def _targets(self, now: float) -> list | None:
@@ -396,7 +397,7 @@ class BearDriver:
         if self.state in (INIT, ESTOP):
             return None
         cmd = self.command
-        fresh = cmd is not None and now - self.command_time <= self.p["command_timeout_s"]
+        fresh = cmd is not None and now - self.command_time <= self.p.command_timeout_s
         active = fresh and cmd.mode != MODE_DAMPING
         if self.state == RUNNING and not active:
             self._damp("command stale" if not fresh else "damping commanded")

@@ -32,10 +32,10 @@ class HardwareLoop:
         self.robot.bus.start()
         path = None if params_dir is None else f"{params_dir}/bear_driver.yaml"
         p = load_node_params(DRIVER, DRIVER_PARAMS, path, driver_overrides)
-        self.port = serial.Serial(self.robot.bus.port, p["baud"], timeout=min(0.0005, p["bus_timeout_s"]),
-                                  write_timeout=p["write_timeout_s"])
-        self.bus = BearBus(self.port, timeout_s=p["bus_timeout_s"], retries=p["bus_retries"],
-                           write_timeout_s=p["write_timeout_s"])
+        self.port = serial.Serial(self.robot.bus.port, p.baud, timeout=min(0.0005, p.bus_timeout_s),
+                                  write_timeout=p.write_timeout_s)
+        self.bus = BearBus(self.port, timeout_s=p.bus_timeout_s, retries=p.bus_retries,
+                           write_timeout_s=p.write_timeout_s)
         self.driver = BearDriver(self.bus, p, clock=lambda: self._sim.time)
         self.driver.startup(estop_wait_s=0.0)
         self.sensor_parser = SensorFrameParser()

@@ -57,14 +57,14 @@ class FakeRobot:
         tty.setraw(self.s_slave)
         self.sensor_port = os.ttyname(self.s_slave)
         self.seq = 0
-        self.period = self.sim.params["physics_dt"] * self.sim.substeps
+        self.period = self.sim.params.physics_dt * self.sim.substeps
         self._stop = threading.Event()
         self.steps = 0
         self.on_stand = on_stand
         q_stand, sp = self.sim.robot.stand_joint_positions, self.sim.params
         zero, one = np.zeros_like(q_stand), np.ones_like(q_stand)
-        self._stand_hold = ActuatorCommand(MODE_DIRECT_FORCE, q_stand, zero, zero, sp["settle_kp"] * one,
-                                           sp["settle_kd"] * one)
+        self._stand_hold = ActuatorCommand(MODE_DIRECT_FORCE, q_stand, zero, zero, sp.settle_kp * one,
+                                           sp.settle_kd * one)
 
     def _write_state(self) -> None:
         s = self.sim.sensors()

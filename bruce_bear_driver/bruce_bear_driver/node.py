@@ -64,10 +64,10 @@ class BearDriverNode:
         self.node = n = node or Node(NODE_NAME)
         self.log = n.get_logger()
         self.p = p = declare_and_load(n, DRIVER_PARAMS)
-        self.port = open_port(p["port"], p["baud"], min(0.0005, p["bus_timeout_s"]), p["port_wait_s"],
-                              write_timeout=p["write_timeout_s"])
-        self.bus = BearBus(self.port, timeout_s=p["bus_timeout_s"], retries=p["bus_retries"],
-                           write_timeout_s=p["write_timeout_s"])
+        self.port = open_port(p.port, p.baud, min(0.0005, p.bus_timeout_s), p.port_wait_s,
+                              write_timeout=p.write_timeout_s)
+        self.bus = BearBus(self.port, timeout_s=p.bus_timeout_s, retries=p.bus_retries,
+                           write_timeout_s=p.write_timeout_s)
         self.driver = BearDriver(self.bus, p)
         self.lock = threading.Lock()
         self.rejected = 0
@@ -78,25 +78,25 @@ class BearDriverNode:
             self.port.close()
             raise
         versions = sorted({f"{i.get('version', 0):#010x}" for i in self.driver.motor_info.values()})
-        self.log.info(f"BEAR bus on {p['port']} at {p['baud']} baud: {len(self.driver.ids)} motors answer "
+        self.log.info(f"BEAR bus on {p.port} at {p.baud} baud: {len(self.driver.ids)} motors answer "
                       f"(firmware {', '.join(versions)}), {self.driver.state}")
         # best effort: a reliable writer's publish blocked this bus thread for 74 ms once mid-run (fake-hw)
         self.pub_js = n.create_publisher(JointState, "joint_states", ros_runtime.sensor_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
         n.create_subscription(JointCommand, "joint_commands", self._on_command, reliable_qos())
         n.create_service(Trigger, "driver/arm", self._on_arm)
-        n.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
+        n.create_timer(1.0 / p.diagnostics_rate_hz, self._publish_diagnostics)
         self.msg_js = JointState(name=list(desc.JOINT_NAMES))
         self.DiagnosticArray = DiagnosticArray
-        self.wire_floor_us = wire_time_s(wire_floor_bytes(len(self.driver.ids)), p["baud"]) * 1e6
-        self.loop = BusLoop(self.driver, self.lock, p["bus_rate_hz"], p["publish_rate_hz"], self._publish_js,
+        self.wire_floor_us = wire_time_s(wire_floor_bytes(len(self.driver.ids)), p.baud) * 1e6
+        self.loop = BusLoop(self.driver, self.lock, p.bus_rate_hz, p.publish_rate_hz, self._publish_js,
                             log_error=self.log.error).start()
         self._closed = False
 
     def _on_command(self, msg) -> None:
         try:
             cmd = parse_command(msg.mode, msg.name, msg.position, msg.velocity, msg.effort, msg.kp, msg.kd,
-                                from_ros_time(msg.header.stamp), self.p["kp_max"], self.p["kd_max"])
+                                from_ros_time(msg.header.stamp), self.p.kp_max, self.p.kd_max)
         except CommandRejected as exc:  # the last valid command stays in force (until it goes stale)
             self.rejected += 1
             self.last_rejection = str(exc)
@@ -158,8 +158,8 @@ class BearDriverNode:
 
     def on_shutdown(self) -> None:
         """While the node can still publish: stop and join the bus thread, write damping."""
-        if not self.loop.stop(self.p["shutdown_timeout_s"]):
-            self.log.error(f"the bus thread did not stop within {self.p['shutdown_timeout_s']} s")
+        if not self.loop.stop(self.p.shutdown_timeout_s):
+            self.log.error(f"the bus thread did not stop within {self.p.shutdown_timeout_s} s")
         with self.lock:
             try:
                 self.driver.shutdown()  # damping on every exit path
@@ -171,7 +171,7 @@ class BearDriverNode:
         damping written (again, harmless), the port closed."""
         if self._closed:
             return
-        self.loop.stop(self.p["shutdown_timeout_s"])
+        self.loop.stop(self.p.shutdown_timeout_s)
         with self.lock:
             try:
                 self.driver.shutdown()

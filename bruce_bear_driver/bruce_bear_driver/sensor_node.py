@@ -36,21 +36,21 @@ class SensorBoardNode:
         self.node = n = node or Node(SENSOR_NODE_NAME)
         self.log = n.get_logger()
         self.p = p = declare_and_load(n, SENSOR_PARAMS)
-        self.port = open_port(p["port"], p["baud"], p["read_timeout_s"], p["port_wait_s"])
+        self.port = open_port(p.port, p.baud, p.read_timeout_s, p.port_wait_s)
         # sensor streams from a hardware loop: best effort, so that a slow reader never blocks the board's loop
         self.pub_imu = n.create_publisher(Imu, "imu", ros_runtime.sensor_qos())
         self.pub_contacts = n.create_publisher(FootContacts, "foot_contacts", ros_runtime.sensor_qos())
         self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos(10))
         self.msg_imu = Imu()
-        self.msg_imu.header.frame_id = p["frame_id"]
+        self.msg_imu.header.frame_id = p.frame_id
         self.msg_imu.orientation_covariance[0] = -1.0
-        g, a = p["gyro_std"] ** 2, p["accel_std"] ** 2
+        g, a = p.gyro_std ** 2, p.accel_std ** 2
         self.msg_imu.angular_velocity_covariance = [g, 0.0, 0.0, 0.0, g, 0.0, 0.0, 0.0, g]
         self.msg_imu.linear_acceleration_covariance = [a, 0.0, 0.0, 0.0, a, 0.0, 0.0, 0.0, a]
         self.msg_contacts = FootContacts()
         self.DiagnosticArray = DiagnosticArray
         n.create_timer(DIAGNOSTICS_PERIOD_S, self._diagnostics)
-        self.reader = SensorReader(self.port, p["publish_rate_hz"], self._publish, log_error=self.log.error).start()
+        self.reader = SensorReader(self.port, p.publish_rate_hz, self._publish, log_error=self.log.error).start()
         self._closed = False
 
     def _publish(self, msg) -> None:
@@ -69,7 +69,7 @@ class SensorBoardNode:
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
         r = self.reader
-        stale = r.last_frame is None or time.monotonic() - r.last_frame > self.p["stale_timeout_s"]
+        stale = r.last_frame is None or time.monotonic() - r.last_frame > self.p.stale_timeout_s
         arr = self.DiagnosticArray()
         arr.header.stamp = self.node.get_clock().now().to_msg()
         values = {"frames": r.frames, "published": r.published, "bad_checksum": r.parser.bad_checksum,
@@ -82,13 +82,13 @@ class SensorBoardNode:
 
     def on_shutdown(self) -> None:
         """While the node exists: stop and join the reading thread (it publishes)."""
-        if not self.reader.stop(self.p["shutdown_timeout_s"]):
-            self.log.error(f"the sensing-board thread did not stop within {self.p['shutdown_timeout_s']} s")
+        if not self.reader.stop(self.p.shutdown_timeout_s):
+            self.log.error(f"the sensing-board thread did not stop within {self.p.shutdown_timeout_s} s")
 
     def destroy(self) -> None:
         if self._closed:
             return
-        self.reader.stop(self.p["shutdown_timeout_s"])
+        self.reader.stop(self.p.shutdown_timeout_s)
         self.port.close()
         self._closed = True
 
