@@ -44,7 +44,7 @@ class ControlContainer:
         self.wbc = WbcNode(state_topic=False, housekeeping=self.housekeeping)
         self.housekeeping.start_backstop(self.wbc.node)  # no ticks (a stalled sensor stream): reports still go out
         self._walking = modes.WALKING
-        self.period = 1.0 / self.wbc.p["control_rate_hz"]
+        self.period = 1.0 / self.wbc.p.control_rate_hz
         self.est.on_estimate = self.on_estimate
         self.est.on_repeat = self.wbc.republish
         self.est.trace = self.housekeeping.trace = self.trace = self.wbc.trace

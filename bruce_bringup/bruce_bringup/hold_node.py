@@ -39,7 +39,7 @@ def hold_command(params_dir=None, robot=None):
     robot = robot or desc.default_model()
     n = desc.N_JOINTS
     return ActuatorCommand(MODE_DIRECT_FORCE, robot.stand_joint_positions, np.zeros(n), np.zeros(n),
-                           np.full(n, p["kp"]), np.full(n, p["kd"]))
+                           np.full(n, p.kp), np.full(n, p.kd))
 
 
 def main(argv=None) -> int:
@@ -66,7 +66,7 @@ def main(argv=None) -> int:
     n = desc.N_JOINTS
     cmd = JointCommand(mode=MODE_DIRECT_FORCE, name=list(desc.JOINT_NAMES),
                        position=desc.default_model().stand_joint_positions.tolist(),
-                       velocity=[0.0] * n, effort=[0.0] * n, kp=[p["kp"]] * n, kd=[p["kd"]] * n)
+                       velocity=[0.0] * n, effort=[0.0] * n, kp=[p.kp] * n, kd=[p.kd] * n)
     pub = node.create_publisher(JointCommand, "joint_commands", _qos())
 
     def on_state(msg: JointState) -> None:
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
         pub.publish(cmd)
 
     node.create_subscription(JointState, "joint_states", on_state,
-                             _qos() if p["sensor_qos_reliable"] else ros_runtime.sensor_qos())
+                             _qos() if p.sensor_qos_reliable else ros_runtime.sensor_qos())
     return ros_runtime.run_node(node, stop)
 
 

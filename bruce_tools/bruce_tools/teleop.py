@@ -129,7 +129,7 @@ def planner_limits(params_dir=None) -> Limits:
 
     path = None if params_dir is None else f"{params_dir}/planner.yaml"
     p = load_node_params(NODE_NAME, PLANNER_PARAMS, path)
-    return Limits(p["max_vx"], p["max_vx_backward"], p["max_vy"], p["max_wz"])
+    return Limits(p.max_vx, p.max_vx_backward, p.max_vy, p.max_wz)
 
 
 def main(argv=None) -> int:
