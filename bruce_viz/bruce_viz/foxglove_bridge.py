@@ -84,7 +84,7 @@ class FoxgloveBridge:
         p = declare_and_load(n, BRIDGE_PARAMS)
         self.p = p = p.replace(**{k: v for k, v in (("host", host), ("port", port)) if v is not None})
         self.sim_time = sim_time or bool(n.get_parameter("use_sim_time").value)
-        self.newest_only = {n.resolve_topic_name(t) for t in p["newest_only_topics"]}
+        self.newest_only = {n.resolve_topic_name(t) for t in p.newest_only_topics}
         self.latched_names = {n.resolve_topic_name(t) for t in LATCHED_TOPICS}
         self.poller = Poller(BRIDGE_NODE + "_inputs")
         self.clock = self.poller.subscribe(Clock, "/clock", best_effort(1), raw=True) if self.sim_time else None
@@ -95,16 +95,16 @@ class FoxgloveBridge:
         self.skipped: set[str] = set()
         self.context = foxglove.Context()
         caps = [foxglove.Capability.Time] if self.sim_time else []
-        self.server = foxglove.start_server(name="bruce", host=p["host"], port=p["port"], capabilities=caps,
+        self.server = foxglove.start_server(name="bruce", host=p.host, port=p.port, capabilities=caps,
                                             server_listener=_Listener(self.events), context=self.context)
         self.port = self.server.port
         for name, type_name in GRAPH_TOPICS.items():
             self.advertise(n.resolve_topic_name(name), type_name)
         steady = ros_runtime.steady_clock()
-        n.create_timer(1.0 / p["poll_rate_hz"], self.poll, clock=steady)
-        if p["discover"]:
+        n.create_timer(1.0 / p.poll_rate_hz, self.poll, clock=steady)
+        if p.discover:
             n.create_timer(DISCOVER_PERIOD_S, self.discover, clock=steady)
-        self.log.info(f"{BRIDGE_NODE}: ws://{p['host']}:{self.port} ({len(self.topics)} topics advertised"
+        self.log.info(f"{BRIDGE_NODE}: ws://{p.host}:{self.port} ({len(self.topics)} topics advertised"
                       f"{', robot time' if self.sim_time else ''})")
 
     # channels ---------------------------------------------------------------

@@ -53,14 +53,14 @@ class StatePublisher:
         self.node = n = Node(STATE_PUBLISHER_NODE)
         self.log = n.get_logger()
         self.p = p = declare_and_load(n, STATE_PUBLISHER_PARAMS)
-        self.urdf = urdf_text(p["urdf_file"])
+        self.urdf = urdf_text(p.urdf_file)
         self.tree = KinematicTree(self.urdf)
         self.pub_description = n.create_publisher(String, "robot_description", latched())
         self.pub_static = n.create_publisher(TFMessage, "/tf_static", latched())
         self.pub_tf = n.create_publisher(TFMessage, "/tf", ros_runtime.reliable_qos(10))
         self.pub_markers = n.create_publisher(MarkerArray, "footstep_markers", ros_runtime.reliable_qos(10))
         self.poller = Poller(STATE_PUBLISHER_NODE + "_inputs")
-        self.from_state = p["source"] == "robot_state"
+        self.from_state = p.source == "robot_state"
         if self.from_state:
             self.in_state = self.poller.subscribe(RobotState, "robot_state", best_effort(1))
         else:
@@ -70,7 +70,7 @@ class StatePublisher:
         self._TransformStamped = TransformStamped
         # /tf as serialized messages updated in place: with odom -> base first, and without it (stale /odom)
         legs = [(j.parent, j.child) for j in self.tree.movable]
-        self.tf_full = TfCdr([(p["odom_frame"], self.tree.root)] + legs)
+        self.tf_full = TfCdr([(p.odom_frame, self.tree.root)] + legs)
         self.tf_legs = TfCdr(legs)
         self._index = None
         self._names = None
@@ -82,12 +82,12 @@ class StatePublisher:
         self.pub_description.publish(String(data=self.urdf))
         self.pub_static.publish(self._static())
         # one timer (each wake-up of an rclpy timer costs ~0.2 ms): the markers every marker_every-th tick
-        self.marker_every = (max(1, round(p["publish_rate_hz"] / p["marker_rate_hz"])) if p["marker_rate_hz"] > 0
+        self.marker_every = (max(1, round(p.publish_rate_hz / p.marker_rate_hz)) if p.marker_rate_hz > 0
                              else 0)
         self.ticks = 0
-        n.create_timer(1.0 / p["publish_rate_hz"], self.tick, clock=ros_runtime.steady_clock())
+        n.create_timer(1.0 / p.publish_rate_hz, self.tick, clock=ros_runtime.steady_clock())
         self.log.info(f"{STATE_PUBLISHER_NODE} up: {len(self.tree.movable)} joints on /tf at "
-                      f"{p['publish_rate_hz']:.0f} Hz, {len(self.tree.fixed)} fixed frames on /tf_static")
+                      f"{p.publish_rate_hz:.0f} Hz, {len(self.tree.fixed)} fixed frames on /tf_static")
 
     def _static(self):
         from tf2_msgs.msg import TFMessage
@@ -146,7 +146,7 @@ class StatePublisher:
             if msg is None:
                 return
             names, positions = msg.name, msg.position
-            if self.odom is not None and time.monotonic() - self.odom_received <= self.p["odom_timeout_s"]:
+            if self.odom is not None and time.monotonic() - self.odom_received <= self.p.odom_timeout_s:
                 base = (self.odom.header.stamp, self.odom.pose.pose)
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if stamp == self._last_js_stamp:
