@@ -76,7 +76,7 @@ def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dic
         sim_dt = (s1.sec - s0.sec) + (s1.nanosec - s0.nanosec) * 1e-9
         est_diag = mon.diagnostics_values("bruce_estimator")
         rate = load_node_params("bruce_sim", __import__("bruce_sim.config", fromlist=["SIM_PARAMS"]).SIM_PARAMS,
-                                Path(params_dir) / "sim.yaml" if params_dir else None)["control_rate_hz"]
+                                Path(params_dir) / "sim.yaml" if params_dir else None).control_rate_hz
         return {"wall_seconds": t1 - t0, "estimates_received": c1 - c0,
                 "received_rate_hz": (c1 - c0) / (t1 - t0), "estimates_per_sim_second": (c1 - c0) / max(sim_dt, 1e-9),
                 "input_rate_hz": rate, "update_us_p50": float(est_diag.get("update_us_p50", "nan")),

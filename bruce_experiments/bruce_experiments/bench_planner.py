@@ -57,7 +57,7 @@ def push_table(params_dir=None, com_height: float = 0.33) -> dict:
         for adapt in (True, False):
             over = {"n_steps": n}
             if not adapt:
-                over.update(t_min=base["t_nom"] - 1e-6, t_max=base["t_nom"] + 1e-6)
+                over.update(t_min=base.t_nom - 1e-6, t_max=base.t_nom + 1e-6)
             p = _params(params_dir, **over)
             key = f"N{n}_{'timing' if adapt else 'fixed_timing'}"
             table[key] = {name: round(max_recoverable_impulse(p, com_height, d), 3) for name, d in DIRECTIONS.items()}

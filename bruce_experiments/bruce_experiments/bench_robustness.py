@@ -67,7 +67,7 @@ def push_survived(direction_deg: float, phase: float, impulse: float, seed: int 
     n0 = r.planner.step_count
     while r.planner.step_count == n0 and not r.log.fell:
         r.tick()
-    t_push = r.sim.time + phase * r.planner.p["t_nom"]
+    t_push = r.sim.time + phase * r.planner.p.t_nom
     f = impulse / PUSH_DURATION
     a = math.radians(direction_deg)
     r.schedule_push(t_push, (f * math.cos(a), f * math.sin(a), 0.0), PUSH_DURATION)
@@ -100,7 +100,7 @@ def com_height() -> float:
     from bruce_wbc.config import NODE_NAME as WBC
     from bruce_wbc.config import WBC_PARAMS
 
-    return load_node_params(WBC, WBC_PARAMS)["stand_com_height"]
+    return load_node_params(WBC, WBC_PARAMS).stand_com_height
 
 
 def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> float:
@@ -110,7 +110,7 @@ def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float
 
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)
     a = math.radians(direction_deg)
-    t_push = LIPM_STEPS_BEFORE_PUSH * p["t_nom"] + phase * p["t_nom"]  # nominal steps last exactly T_nom
+    t_push = LIPM_STEPS_BEFORE_PUSH * p.t_nom + phase * p.t_nom  # nominal steps last exactly T_nom
     # the robot's push: the same impulse as a constant force over PUSH_DURATION (an instantaneous impulse is a
     # harder push for the LIPM at the start of a step and an easier one late in it, where a 0.1 s push runs past
     # the planner's adaptation cutoff into the next step: the bound compared with the robot's must be the same push)

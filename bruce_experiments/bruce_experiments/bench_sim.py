@@ -47,7 +47,7 @@ def bench_physics(terrain: str, sim_seconds: float, params_dir=None) -> dict:
     mujoco.mj_step(sim.model, sim.data, n_raw)
     mj_step_us = (clock() - t0) / n_raw * 1e6
     return {"mj_step_us": mj_step_us,
-            "physics_only_real_time_factor": sim.params["physics_dt"] / (mj_step_us * 1e-6),
+            "physics_only_real_time_factor": sim.params.physics_dt / (mj_step_us * 1e-6),
             "terrain": terrain, "sim_seconds": sim_seconds, "wall_seconds": wall,
             "real_time_factor": sim_seconds / wall,
             "physics_steps_per_s": n * sim.substeps / wall,

@@ -84,11 +84,11 @@ class InprocRunner:
         self.log = RunLog()
         self._sole_sites = [self.sim.model.site(desc.SOLE_FRAMES[s]).id for s in "lr"]
         self._base_body = self.sim.model.body(desc.BASE_BODY).id
-        self._last_step_duration = self.planner.p["t_nom"]
+        self._last_step_duration = self.planner.p.t_nom
         from .gaitdiag import GaitDiagnostics
 
         core = self.controller.core
-        self.gait = GaitDiagnostics(self.planner.p["t_min"], self.planner.p["t_max"], core.contact_ids, core.data)
+        self.gait = GaitDiagnostics(self.planner.p.t_min, self.planner.p.t_max, core.contact_ids, core.data)
 
     # the objects the nodes own, under the names the tools use
     @property

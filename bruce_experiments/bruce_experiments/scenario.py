@@ -179,7 +179,7 @@ def run_inproc(sc: Scenario, params_dir: Path | None = None, progress=None, deci
         setattr(s, name, [src[i] for i in idx if i < len(src)])
     s.touchdowns = list(lg.touchdowns)
     s.wbc_us, s.planner_us, s.swing_err = list(lg.wbc_us), list(lg.planner_us), list(lg.swing_err)
-    period_us = 1e6 / runner.wp["control_rate_hz"]
+    period_us = 1e6 / runner.wp.control_rate_hz
     s.deadline_misses = int(sum(1 for u in lg.wbc_us if u > period_us))
     s.qp_failures = int(sum(1 for st in lg.qp_status if st != SOLVED)) + runner.planner.qp_failures
     s.modes = modes
