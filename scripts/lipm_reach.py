@@ -26,12 +26,12 @@ PHASES = (0.6, 0.8)
 TARGET_NS = 2.0  # issue 16: the worst cell of the push grid
 
 
-def bound(p: dict, height: float, direction_deg: float, phase: float) -> float:
+def bound(p, height: float, direction_deg: float, phase: float) -> float:
     from bruce_experiments import bench_robustness as br
     from bruce_planner.lipm import max_recoverable_impulse
 
     a = math.radians(direction_deg)
-    t_push = br.LIPM_STEPS_BEFORE_PUSH * p["t_nom"] + phase * p["t_nom"]  # as bench_robustness.lipm_bound
+    t_push = br.LIPM_STEPS_BEFORE_PUSH * p.t_nom + phase * p.t_nom  # as bench_robustness.lipm_bound
     return max_recoverable_impulse(p, height, (math.cos(a), math.sin(a)), lo=0.0, hi=br.LIPM_HI, tol=br.LIPM_TOL,
                                    t_push=t_push, duration=t_push + br.LIPM_AFTER_S, cmd=(br.WALK_SPEED, 0.0, 0.0),
                                    push_duration=br.PUSH_DURATION)
@@ -45,12 +45,12 @@ def main(argv=None) -> int:
     from bruce_experiments import bench_robustness as br
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 
-    p0 = dict(load_node_params(NODE_NAME, PLANNER_PARAMS))
+    p0 = load_node_params(NODE_NAME, PLANNER_PARAMS)
     height = br.com_height()
     rows = []
     n = len(WIDTHS) * len(T_MINS)
     for i, (w, tmin) in enumerate((w, t) for w in WIDTHS for t in T_MINS):
-        p = {**p0, "step_width_max": w, "t_min": tmin}
+        p = p0.replace(step_width_max=w, t_min=tmin)
         cells = {f"{d:.0f}/{ph}": bound(p, height, d, ph) for d in DIRECTIONS for ph in PHASES}
         rows.append({"step_width_max": w, "t_min": tmin, "bounds_Ns": cells, "worst_Ns": min(cells.values())})
         print(f"[{i + 1}/{n}] step_width_max {w:.2f} t_min {tmin:.2f}: worst {rows[-1]['worst_Ns']:.2f} N s "
@@ -58,11 +58,11 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {"mode": "in-process LIPM walker", "push_duration_s": br.PUSH_DURATION, "walk_speed": br.WALK_SPEED,
-           "com_height": height, "adapt_cutoff": p0["adapt_cutoff"], "defaults": {
-               "step_width_max": p0["step_width_max"], "t_min": p0["t_min"]}, "rows": rows}
+           "com_height": height, "adapt_cutoff": p0.adapt_cutoff, "defaults": {
+               "step_width_max": p0.step_width_max, "t_min": p0.t_min}, "rows": rows}
     (out / "lipm_reach.json").write_text(json.dumps(res, indent=1))
     _plot(rows, out / "lipm_reach.png")
-    at = next(r for r in rows if r["step_width_max"] == p0["step_width_max"] and r["t_min"] == p0["t_min"])
+    at = next(r for r in rows if r["step_width_max"] == p0.step_width_max and r["t_min"] == p0.t_min)
     need = [r for r in rows if r["worst_Ns"] >= TARGET_NS]
     first = min(need, key=lambda r: (r["step_width_max"], -r["t_min"])) if need else None
     print(f"LIPM worst sideways late-step bound at the defaults (step_width_max {at['step_width_max']}, t_min "
