@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from bruce_common.params import load_node_params
+from bruce_common.qp import SOLVED
 from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
 from bruce_planner.core import (
     LEFT,
@@ -55,7 +56,7 @@ def test_nominal_state_gives_the_nominal_steps_and_timing(solver, cmd, stance):
     qp = DcmStepQP(p)
     q, feet, offsets = nominal_state(p, cmd, stance)
     out = qp.update_and_solve(q)
-    assert out.status == 1
+    assert out.status == SOLVED
     np.testing.assert_allclose(out.footholds, feet, atol=1e-6)
     np.testing.assert_allclose(out.offsets, offsets, atol=1e-6)
     assert out.duration == pytest.approx(p["t_nom"], abs=1e-6)
@@ -88,7 +89,7 @@ def test_straight_walk_closed_form_lipm_gait_is_the_qps_solution(stance):
         np.testing.assert_allclose(xi_end - feet[k], b[k], atol=1e-12)
     np.testing.assert_allclose(p0 + (xi - p0) * math.exp(omega * (T - t0)), feet[1] + b[1], atol=1e-12)
     out = DcmStepQP(p).update_and_solve(StepQPInput(xi, p0, t0, omega, stance, 0.0, np.array([v, 0.0, 0.0])))
-    assert out.status == 1
+    assert out.status == SOLVED
     np.testing.assert_allclose(out.footholds, feet[1:], atol=1e-9)
     np.testing.assert_allclose(out.offsets, b[1:], atol=1e-9)
     assert out.duration == pytest.approx(T, abs=1e-9)
@@ -112,7 +113,7 @@ def test_dcm_jump_adapts_location_and_timing_within_bounds_and_solvers_agree(dir
     for solver in ("daqp", "osqp"):
         qp = DcmStepQP(params(solver=solver, osqp_eps=1e-10))
         out = qp.update_and_solve(q)
-        assert out.status == 1
+        assert out.status == SOLVED
         check_constraints(qp, out, tol=1e-6)
         solutions[solver] = (out, qp)
     a, b = solutions["daqp"][0], solutions["osqp"][0]

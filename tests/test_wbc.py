@@ -8,6 +8,7 @@ import pinocchio as pin
 import pytest
 
 from bruce_common.params import load_node_params
+from bruce_common.qp import SOLVED
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DIRECT_FORCE, ActuatorCommand
 from bruce_estimator.config import ESTIMATOR_PARAMS
@@ -170,7 +171,7 @@ def test_torques_of_eq10_equal_rnea_with_the_solved_accelerations_and_forces():
     wbc = WholeBodyController(p)
     wbc.set_state(*random_state(3, scale=0.2))
     out = wbc.solve(standing_reference(wbc, p))
-    assert out.status == 1
+    assert out.status == SOLVED
     m, d = wbc.model, wbc.model.createData()
     fext = pin.StdVec_Force()
     for _ in range(m.njoints):
@@ -193,7 +194,7 @@ def test_eq10_torques_saturate_at_the_actuator_limit():
     ref = standing_reference(wbc, p)
     ref.com_pos[2] += 0.3  # a large height error: big accelerations, big torques
     out = wbc.solve(ref)
-    assert out.status == 1
+    assert out.status == SOLVED
     m, d = wbc.model, wbc.model.createData()
     tau = pin.rnea(m, d, wbc.q, wbc.v, out.qdd)
     for j, fid in enumerate(wbc.contact_ids):
@@ -212,7 +213,7 @@ def test_static_double_support_balances_gravity_with_gravity_compensation_torque
     ref = standing_reference(wbc, p)
     ref.com_pos = wbc.com.copy()  # already at the reference: nothing to accelerate
     out = wbc.solve(ref)
-    assert out.status == 1
+    assert out.status == SOLVED
     assert out.forces[:, 2].sum() == pytest.approx(wbc.mass * G, rel=1e-3)
     np.testing.assert_allclose(out.qdd, 0.0, atol=2e-2)
     # gravity compensation: tau = g(q) - Jc^T f on the joints, with qdd ~ 0
@@ -233,7 +234,7 @@ def test_swing_foot_gets_no_force():
     ref.stance = {"l": True, "r": False}
     ref.swing_pos = {"r": (wbc.data.oMf[wbc.ankle_ids["r"]].translation + [0, 0, 0.03], np.zeros(3), np.zeros(3))}
     out = wbc.solve(ref)
-    assert out.status == 1
+    assert out.status == SOLVED
     np.testing.assert_allclose(out.forces[2:], 0.0, atol=1e-7)
 
 
@@ -248,7 +249,7 @@ def _single_stance_cop(cop_w: float):
     ref.com_pos[0] += 0.01
     ref.swing_pos = {"r": (wbc.data.oMf[wbc.ankle_ids["r"]].translation + [0, 0, 0.03], np.zeros(3), np.zeros(3))}
     out = wbc.solve(ref)
-    assert out.status == 1
+    assert out.status == SOLVED
     toe, heel = (wbc.data.oMf[wbc.contact_ids[j]].translation for j in (0, 1))  # left toe, left heel
     along = (toe - heel)[:2] / np.linalg.norm((toe - heel)[:2])
     fz = out.forces[0:2, 2]

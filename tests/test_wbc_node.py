@@ -5,6 +5,7 @@ import time
 import pytest
 
 from bruce_common.ros_runtime import reliable_qos
+from bruce_wbc import modes
 
 from .conftest import PARAMS, spin_until
 
@@ -30,7 +31,7 @@ def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_proces
     def sim_time():
         return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
 
-    assert spin_until(node, lambda: status and status[-1].mode == 1, 90.0), [s.reason for s in status[-3:]]
+    assert spin_until(node, lambda: status and status[-1].mode == modes.STANDING, 90.0), [s.reason for s in status[-3:]]
     t_stand = sim_time()
     assert spin_until(node, lambda: sim_time() > t_stand + 2.0, 120.0)
     standing = [m.pose.pose.position.z for m in truth if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t_stand]
@@ -45,7 +46,7 @@ def test_wbc_node_stands_the_robot_then_damps_and_faults(rclpy_node, node_proces
     # re-arm, then kill the estimator: the WBC's watchdog turns it into FAULT
     fut = client.call_async(SetMode.Request(mode=1))
     assert spin_until(node, fut.done, 10.0)
-    assert spin_until(node, lambda: status[-1].mode == 1, 30.0)
+    assert spin_until(node, lambda: status[-1].mode == modes.STANDING, 30.0)
     est.stop()
     assert spin_until(node, lambda: status[-1].mode == 5, 30.0), status[-1].reason
     assert "stale" in status[-1].reason

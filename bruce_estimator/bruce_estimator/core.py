@@ -37,7 +37,7 @@ from bruce_description.state import RobotStateData
 from . import kernels as K
 
 GRAVITY = desc.GRAVITY
-SIDES = ("l", "r")  # FootContacts order: left toe, left heel, right toe, right heel
+SIDES = tuple(dict.fromkeys(side for side, _tag in desc.SWITCH_ORDER))  # the foot switches' order: ("l", "r")
 
 
 @dataclass
