@@ -6,3 +6,4 @@
     step_length_max: 0.2  # reachability: |l_x| of a step in its frame [m]
     step_width_min: 0.05  # reachability: inner lateral bound of a step (the legs never cross) [m]
     step_width_max: 0.25  # reachability: outer lateral bound of a step [m]
+    foothold_cop_offset: 0.0  # the planner's foothold, the LIPM's pivot, lies this far behind the sole centre along the heading; the planner measures the stance point there and the WBC lands the swing sole this far ahead of the planned foothold (0 = the sole centre, the paper; 0.012 = where the WBC's centre of pressure sits: the velocity offset -0.056 -> 0.001 but 35 of 40 push cells against 37, docs/gait.md) [m]

@@ -305,7 +305,14 @@ STEP_WIDTH_MIN = Param("step_width_min", "float", 0.05, "reachability: inner lat
                        "never cross) [m]", min=0.0, max=1.0, shared=True)
 STEP_WIDTH_MAX = Param("step_width_max", "float", 0.25, "reachability: outer lateral bound of a step [m]", min=0.0,
                        max=1.0, shared=True)
-REACH_PARAMS = (STEP_LENGTH_MAX, STEP_WIDTH_MIN, STEP_WIDTH_MAX)
+# the LIPM's pivot on the line foot: the planner's footholds and stance point, and where the WBC lands a sole
+FOOTHOLD_PIVOT = Param("foothold_cop_offset", "float", 0.0, "the planner's foothold, the LIPM's pivot, lies this "
+                       "far behind the sole centre along the heading; the planner measures the stance point there "
+                       "and the WBC lands the swing sole this far ahead of the planned foothold (0 = the sole "
+                       "centre, the paper; 0.012 = where the WBC's centre of pressure sits: the velocity offset "
+                       "-0.056 -> 0.001 but 35 of 40 push cells against 37, docs/gait.md) [m]",
+                       min=-0.05, max=0.05, shared=True)
+REACH_PARAMS = (STEP_LENGTH_MAX, STEP_WIDTH_MIN, STEP_WIDTH_MAX, FOOTHOLD_PIVOT)
 REACH_ORDER = Ordered(("step_width_min", "step_width_max"))  # for every schema that holds REACH_PARAMS
 SHARED_PARAMS = (CONTROL_RATE, *REACH_PARAMS)
 

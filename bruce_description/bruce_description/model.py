@@ -17,6 +17,7 @@ Conventions (converted here, nowhere else):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -177,3 +178,12 @@ def default_model() -> RobotModel:
     if _DEFAULT is None:
         _DEFAULT = RobotModel()
     return _DEFAULT
+
+
+def sole_pivot(sole: np.ndarray, heading: float, offset: float) -> np.ndarray:
+    """The LIPM's pivot of a foot: ``offset`` behind the sole centre ``sole`` (3,) along the walking heading
+    [rad] (the feet face it: the swing foot's yaw follows it)."""
+    p = np.array(sole, dtype=float)
+    p[0] -= offset * math.cos(heading)
+    p[1] -= offset * math.sin(heading)
+    return p

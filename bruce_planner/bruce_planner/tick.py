@@ -38,14 +38,16 @@ class PlannerTick:
         return t - self.last_t >= self.period - REPLAN_TOLERANCE_S
 
     def feet(self, s) -> dict:
-        """Sole centres {LEFT, RIGHT} in the world frame from the estimated base pose and joints."""
+        """The feet's pivots {LEFT, RIGHT} (foothold_cop_offset behind the sole centres), world frame, from the
+        estimated base pose and joints."""
         q = self._q
         q[0:3] = s.base_pos
         w, x, y, z = s.base_quat_wxyz
         q[3], q[4], q[5], q[6] = x, y, z, w
         q[7:] = s.q
         pin.framesForwardKinematics(self.model, self.data, q)
-        return {side: self.data.oMf[fid].translation.copy() for side, fid in self.sole.items()}
+        off, h = self.p.foothold_cop_offset, s.heading
+        return {side: desc.sole_pivot(self.data.oMf[fid].translation, h, off) for side, fid in self.sole.items()}
 
     def tick(self, s, walking: bool) -> Plan | None:
         """One replan at the state's time ``s.time``; None while the controller is not walking."""

@@ -286,7 +286,9 @@ class Controller:
         stance foot, the other one swings to the capture foothold (``_capture_step``) in stop_step_duration_s."""
         plan = self.plan
         landed = "r" if SIDE[plan.stance] == "l" else "l"
-        sole = self.core.data.oMf[self.sole_ids[landed]].translation.copy()
+        # the new stance point is the landed foot's pivot, as the planner measures it
+        sole = desc.sole_pivot(self.core.data.oMf[self.sole_ids[landed]].translation, s.heading,
+                               self.p.foothold_cop_offset)
         self.plan = dataclasses.replace(
             plan, stance=next(k for k, v in SIDE.items() if v == landed), phase_start=t, elapsed=0.0,
             duration=self.p.stop_step_duration_s, stance_foot=sole, footholds=np.array(plan.footholds, dtype=float),
