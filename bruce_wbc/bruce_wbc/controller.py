@@ -245,7 +245,8 @@ class Controller:
         return ref
 
     def _capture_step(self, s, t: float) -> None:
-        """The stopping fallback's foothold: the swing sole centre where the DCM will be at the step's planned end
+        """The stopping fallback's foothold: the swing foot's pivot (its sole centre at foothold_cop_offset 0) where
+        the DCM will be at the step's planned end
         (LIPM about the stance foot, eq. 4: xi(T) = p0 + (xi - p0) e^(omega (T - t))), moved stop_capture_margin
         further out sideways, so that the DCM lands inside the two feet, not on the new foot's edge (a line foot has
         no width); inside the legs' reach on the swing side, with a zero velocity command. No longer moved in the

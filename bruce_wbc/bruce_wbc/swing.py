@@ -7,7 +7,8 @@ changes, so the reference stays continuous up to acceleration.
 Vertical: a quintic up to a fixed apex height at a fixed time, then a quintic
 down to the landing height (the stance foot's height plus a small offset
 below it), reached at T* with a downward landing speed, regenerated the same way;
-if contact is late the reference keeps descending at a constant speed until the foot's
+if contact is late the reference keeps descending, speeding up from the landing speed
+at a bounded acceleration to a constant speed, until the foot's
 contact sensor reports the ground (``touch``), then holds the height it touched at: a
 touchdown that the planner has not acknowledged yet (a late or stalled plan) must not
 press the foot on into the ground, which lifts the robot on its stance leg. The landing
