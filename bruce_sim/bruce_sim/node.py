@@ -407,7 +407,11 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
         return 2
     sim_node.stop_event = stop
-    ros_runtime.apply_realtime(sim_node.p, sim_node.log)
+    if sim_node.lockstep:  # the real-time settings are for real time (as the launcher passes them): pinned and
+        # under SCHED_FIFO a lockstep sim outruns its observers, and a lockstep run's figures do not depend on them
+        sim_node.log.info("lockstep: cpu_affinity, sched_fifo_priority and lock_memory not applied")
+    else:
+        ros_runtime.apply_realtime(sim_node.p, sim_node.log)
     return sim_node.run(stop)
 
 
