@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bruce_common.lipm import DragLipm
 from bruce_description.model import GRAVITY
 
 BOUND_TOL_S = 1e-3  # T* this close to t_min or t_max counts as at the bound
@@ -52,8 +53,9 @@ class _Step:
 
 
 class GaitDiagnostics:
-    def __init__(self, t_min: float, t_max: float, contact_ids, data):
+    def __init__(self, t_min: float, t_max: float, contact_ids, data, lipm: DragLipm | None = None):
         self.t_min, self.t_max = t_min, t_max
+        self.lipm = lipm or DragLipm((0.0, 0.0))  # the planner's model (lipm_drag): its DCM and c_z
         self.contact_ids = contact_ids  # WBC frame ids, CONTACTS order: l toe, l heel, r toe, r heel
         self.data = data  # the WBC's Pinocchio data (its frames are those of the last tick)
         self.steps: list[dict] = []
@@ -73,17 +75,17 @@ class GaitDiagnostics:
         cur = self._cur
         if cur is None or abs(plan.phase_start - cur.start) > 1e-9:
             if cur is not None:
-                self._close(cur, plan, t, np.asarray(state.dcm[:2], dtype=float))
+                self._close(cur, plan, t, self._dcm(state))
             cur = self._cur = _Step(plan.phase_start, plan.stance, np.asarray(plan.stance_foot, float).copy(),
                                     float(state.heading))
         self.walking_ticks += 1
         if min(abs(plan.duration - self.t_min), abs(plan.duration - self.t_max)) < BOUND_TOL_S:
             self.bound_ticks += 1
         p0 = cur.foot[:2]
-        xi = np.asarray(state.dcm[:2], dtype=float)
+        xi = self._dcm(state)
         if cur.xi_first is None:
             cur.t_first, cur.xi_first, cur.omega = t, xi, float(plan.omega)
-            cur.c_z = GRAVITY / plan.omega ** 2
+            cur.c_z = GRAVITY / self.lipm.omega(float(plan.omega)) ** 2
         cur.target = np.asarray(plan.footholds[0][:2], dtype=float).copy()
         cur.t_star = float(plan.duration)
         j0 = 0 if plan.stance == 0 else 2
@@ -94,6 +96,11 @@ class GaitDiagnostics:
             cop = (fz[0] * pts[0][:2] + fz[1] * pts[1][:2]) / total
             cur.cop.append(self._frame(cur.heading, cop - p0))
         cur.com_h.append(float(state.com_pos[2] - cur.foot[2]))
+
+    def _dcm(self, state) -> np.ndarray:
+        if not self.lipm.on:
+            return np.asarray(state.dcm[:2], dtype=float)
+        return self.lipm.dcm(state.com_pos, state.dcm, float(state.omega), float(state.heading))
 
     def _close(self, st: _Step, next_plan, t: float, xi: np.ndarray) -> None:
         """The step ended (the plan switched stance at this tick, time ``t``, DCM ``xi``)."""

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bruce_common.lipm import DragLipm
 from bruce_common.params import load_node_params
 from bruce_common.qp import SOLVED
 from bruce_description import model as desc
@@ -88,7 +89,8 @@ class InprocRunner:
         from .gaitdiag import GaitDiagnostics
 
         core = self.controller.core
-        self.gait = GaitDiagnostics(self.planner.p.t_min, self.planner.p.t_max, core.contact_ids, core.data)
+        self.gait = GaitDiagnostics(self.planner.p.t_min, self.planner.p.t_max, core.contact_ids, core.data,
+                                    DragLipm(self.planner.p.lipm_drag))
 
     # the objects the nodes own, under the names the tools use
     @property

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pinocchio as pin
 
+from bruce_common.lipm import DragLipm
 from bruce_common.params import ParamValues
 from bruce_description import model as desc
 
@@ -31,6 +31,7 @@ class PlannerTick:
         self.sole = {LEFT: robot.frame_id(desc.SOLE_FRAMES["l"]), RIGHT: robot.frame_id(desc.SOLE_FRAMES["r"])}
         self._q = pin.neutral(self.model)
         self.period = 1.0 / p.replan_rate_hz
+        self.lipm = DragLipm(p.lipm_drag)
         self.last_t = -math.inf
 
     def due(self, t: float) -> bool:
@@ -59,11 +60,13 @@ class PlannerTick:
         t = s.time
         feet = self.feet(s)
         heading = s.heading
+        # the model's DCM and rate (the LIPM with the stance joints' drag, lipm_drag; the paper's at 0)
+        xi, rate = self.lipm.dcm(s.com_pos, s.dcm, s.omega, heading), self.lipm.rate(s.omega)
         if not core.walking:
             # first swing: the foot the DCM is farther from (start on the other one)
-            xi_y = float(s.dcm[1])
+            xi_y = float(xi[1])
             stance = LEFT if abs(xi_y - feet[LEFT][1]) < abs(xi_y - feet[RIGHT][1]) else RIGHT
-            core.start(t, stance, feet[stance], s.omega, heading)
+            core.start(t, stance, feet[stance], rate, heading)
         swing = "r" if core.stance == LEFT else "l"
         self.last_t = t
-        return core.tick(t, np.asarray(s.dcm, dtype=float), s.omega, heading, feet, bool(s.contact[swing]))
+        return core.tick(t, xi, rate, heading, feet, bool(s.contact[swing]))

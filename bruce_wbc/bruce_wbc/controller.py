@@ -256,9 +256,10 @@ class Controller:
         if t_end - t < p.stop_adapt_cutoff_s and self._stop_target_set:
             return
         p0 = plan.stance_foot
-        grow = math.exp(float(plan.omega) * max(t_end - t, 0.0))
-        cx = float(p0[0]) + (float(s.dcm[0]) - float(p0[0])) * grow
-        cy = float(p0[1]) + (float(s.dcm[1]) - float(p0[1])) * grow
+        grow = math.exp(float(plan.omega) * max(t_end - t, 0.0))  # the plan's rate, with its DCM (lipm_drag)
+        xi = self.walking_ref.lipm.dcm(s.com_pos, s.dcm, s.omega, s.heading)
+        cx = float(p0[0]) + (float(xi[0]) - float(p0[0])) * grow
+        cy = float(p0[1]) + (float(xi[1]) - float(p0[1])) * grow
         h = s.heading  # the step's frame
         c, sn = math.cos(h), math.sin(h)
         dx, dy = c * (cx - p0[0]) + sn * (cy - p0[1]), -sn * (cx - p0[0]) + c * (cy - p0[1])

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from bruce_common.lipm import DragLipm
 from bruce_common.params import ParamValues
 
 from .core import WbcReference
@@ -30,6 +31,7 @@ class WalkingReference:
                                      p.swing_late_descent_speed, p.swing_landing_speed,
                                      p.swing_late_descent_accel)
         self.sole_to_ankle = sole_to_ankle  # ankle x offset from the sole centre in the foot frame [m]
+        self.lipm = DragLipm(p.lipm_drag)
         self.phase_start = None
         self.heading_ref = None
         self.t_last = None
@@ -73,8 +75,8 @@ class WalkingReference:
         com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p.stand_com_height])
         acc_ff = None
         k_ff = self.p.lipm_feedforward
-        if com is not None and k_ff > 0.0:  # the LIPM's CoM acceleration about the planned stance point
-            w2 = float(plan.omega) ** 2
+        if com is not None and k_ff > 0.0:  # the LIPM's CoM acceleration about the planned stance point (gravity's:
+            w2 = self.lipm.omega(float(plan.omega)) ** 2  # omega^2, the drag is the stance joints' own, not asked)
             sf = plan.stance_foot
             acc_ff = np.array([k_ff * w2 * (com[0] - sf[0]), k_ff * w2 * (com[1] - sf[1]), 0.0])
         return WbcReference(com_ref, np.array([com_vel_cmd[0], com_vel_cmd[1], 0.0]), level,
