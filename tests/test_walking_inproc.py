@@ -58,3 +58,17 @@ def test_no_gyro_bias_is_learnt_while_walking(forward_walk):
     # only the ticks before the first lift-off, both feet down and still (measured: 4)
     assert runner.est.bias_learning_samples - runner.bias_samples_at_walk < 0.01 * walking_ticks
     assert np.mean(log.est_ori_err_deg[-1000:]) < 0.8
+
+
+def test_the_bench_push_walk_reports_the_stance_side_its_seed_gives():
+    """`bruce bench robustness` pushes in world directions; the stance foot of the pushed step is the noise seed's
+    doing (the first swing foot is the one the DCM is farther from): seed 0, the bench's, pushes in left stance,
+    seed 1 in right stance (scripts/push_seeds.py splits its counts by it). A moderate forward push is survived."""
+    from bruce_experiments import bench_robustness as br
+
+    sides = {}
+    for seed in (0, 1):
+        info = {}
+        assert br.push_survived(0.0, 0.4, 1.0, seed=seed, recover_s=1.5, info=info)
+        sides[seed] = info["stance"]
+    assert sides == {0: "left", 1: "right"}
