@@ -318,7 +318,8 @@ LIPM_DRAG = Param("lipm_drag", "float_array", [0.0, 0.0], "the drag per unit mas
                   "around rest, joint_kd S^T S / m at the stand posture: 0.70, 0.553 (scripts/stance_drag.py) [1/s]; "
                   "0 = the paper's LIPM. At 0.70, 0.553 with foothold_cop_offset 0.012 the walk is on the plan "
                   "uncalibrated (vel_scale 0.95 / 0.97, offset 0.009) but survives fewer hard pushes (22 of 84 "
-                  "at the default's limits against 48; docs/gait.md): a trade-off, off", min=0.0, max=5.0, length=2, shared=True)
+                  "at the default's limits against 48; docs/gait.md): a trade-off, off",
+                  min=0.0, max=5.0, length=2, shared=True)
 REACH_PARAMS = (STEP_LENGTH_MAX, STEP_WIDTH_MIN, STEP_WIDTH_MAX, FOOTHOLD_PIVOT, LIPM_DRAG)
 REACH_ORDER = Ordered(("step_width_min", "step_width_max"))  # for every schema that holds REACH_PARAMS
 SHARED_PARAMS = (CONTROL_RATE, *REACH_PARAMS)
