@@ -55,7 +55,7 @@ class DaqpBackend(QPBackend):
 
     def solve(self, H, f, A, lo, hi, h_changed: bool = True) -> QPResult:
         eq = lo == hi
-        sense_changed = self.model is None or not np.array_equal(eq, self._eq)
+        sense_changed = self.model is None or eq.tobytes() != self._eq.tobytes()  # np.array_equal: 4 us more
         t0 = time.perf_counter()
         if self.model is None:
             self._eq = eq

@@ -175,6 +175,8 @@ class DcmStepQP:
                                for j in range(N)])
         self._i_rt_prev = np.array([[(rr[j] + a) * n + ip[j - 1] + b for a in range(2) for b in range(2)]
                                     for j in range(1, N)], dtype=int).reshape(-1, 4)
+        # all of them in one write (each numpy call costs microseconds): eta's column, e^(omega T_nom), -R^T, R^T
+        self._i_a = np.concatenate([self._i_eta_col, self._i_enom, self._i_rt_prev.ravel(), self._i_rt.ravel()])
         self._reach = slice(2 * N, 4 * N)
         self._box = {left: self.step_box(left) for left in (True, False)}
 
@@ -225,11 +227,9 @@ class DcmStepQP:
         f[self.ieta] = -2 * p.w_eta * e_nom
         self.f[:] = f
         decay = math.exp(-w * q.t0)
-        A.flat[self._i_eta_col] = (-(float(q.xi[0]) - p0x) * decay, -(float(q.xi[1]) - p0y) * decay)
-        if N > 1:
-            A.flat[self._i_enom] = -e_nom
-            A.flat[self._i_rt_prev] = [[-v for v in r] for r in rt[1:]]
-        A.flat[self._i_rt] = rt
+        A.flat[self._i_a] = [-(float(q.xi[0]) - p0x) * decay, -(float(q.xi[1]) - p0y) * decay,
+                             *([-e_nom] * len(self._i_enom)), *(-v for r in rt[1:] for v in r),
+                             *(v for r in rt for v in r)]
         lo[0], lo[1] = p0x, p0y
         hi[0], hi[1] = p0x, p0y
         lo[self._reach] = lo_r
@@ -239,7 +239,7 @@ class DcmStepQP:
             self.internal_checks(q)
         res = self.backend.solve(self.H, self.f, A, lo, hi, h_changed=False)  # H is constant
         x = res.x
-        ok = res.status == SOLVED and x is not None and bool(np.all(np.isfinite(x)))
+        ok = res.status == SOLVED and x is not None and bool(np.isfinite(x).all())
         if not ok:
             return StepQPOutput(None, None, math.nan, math.nan, res.status if res.status != SOLVED else -10,
                                 res.solve_time_us, x)
@@ -469,10 +469,11 @@ class FootstepPlanner:
                                                        self.planned_velocity()))
             self.last_qp_us = out.solve_time_us
             if out.status == SOLVED and math.isfinite(out.duration):
-                z = self.stance_foot[2]
+                footholds = np.empty((self.qp.N, 3))  # a new array per plan (a plan is held by its users)
+                footholds[:, 0:2] = out.footholds
+                footholds[:, 2] = self.stance_foot[2]
                 plan = Plan(True, self.stance, self.phase_start, elapsed, out.duration, p.t_nom,
-                            self.stance_foot.copy(), np.c_[out.footholds, np.full(self.qp.N, z)], out.offsets,
-                            omega, self.step_count)
+                            self.stance_foot.copy(), footholds, out.offsets, omega, self.step_count)
                 self.duration = out.duration
             else:
                 self.qp_failures += 1  # keep the previous plan for this tick
