@@ -70,6 +70,9 @@ def estimator(d, meta) -> list[str]:
             "| measure | mode | p50 [us] | p99 [us] | target |", "|---|---|---|---|---|",
             f"| core update, {c['samples']} recorded sim samples | in-process | {c['update_us']['p50']:.0f} | "
             f"{c['update_us']['p99']:.0f} | p99 < {t:.0f} ({_ok(c['update_us']['p99'], t)}) |",
+            *([f"| core update with the CDR read (the node's path, no executor) | in-process | "
+               f"{w['p50']:.0f} | {w['p99']:.0f} | p99 < {t:.0f} ({_ok(w['p99'], t)}) |"]
+              if (w := c.get("with_message_read", {}).get("update_us")) else []),
             f"| node update with the CDR read, sim at {n['input_rate_hz']:.0f} Hz | real time | "
             f"{n['update_us_p50']:.0f} | {n['update_us_p99']:.0f} | p99 < {t:.0f} ({_ok(n['update_us_p99'], t)}) |",
             "", f"The node made {n['estimates_per_sim_second']:.0f} estimates per simulated second at "

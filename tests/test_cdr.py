@@ -77,3 +77,21 @@ def test_a_truncated_or_foreign_buffer_raises_for_the_fallback(mangle):
     js = JointState(name=list(desc.JOINT_NAMES), position=[0.0] * 10, velocity=[0.0] * 10, effort=[0.0] * 10)
     with pytest.raises(cdr.CdrError):
         cdr.NamedArrays(3, with_u8=False).read(mangle(serialize_message(js)))
+
+
+def test_the_cached_names_hold_when_the_frame_moves_them_and_a_longer_list_is_read_again():
+    """The joint state's names are skipped when their bytes at the same offset are those of the last message:
+    a frame_id of another length moves them (read again, right), a list that starts like the last one but is
+    longer has another count (read again, right), and the arrays after them are always this message's."""
+    from sensor_msgs.msg import JointState
+
+    reader = cdr.NamedArrays(3, with_u8=False)
+    cases = [("", ["a", "bb"]), ("", ["a", "bb"]), ("frame", ["a", "bb"]), ("frame", ["a", "bb", "c"]),
+             ("frame", ["a", "bb", "c"]), ("", ["a", "bb", "c"])]
+    for i, (frame, names) in enumerate(cases):
+        n = len(names)
+        js = JointState(name=names, position=[float(i)] * n, velocity=[-float(i)] * n, effort=[0.5] * n)
+        _stamp(js, i, 0, frame)
+        sec, _nsec, _mode, got, (pos, vel, eff) = reader.read(serialize_message(js))
+        assert (sec, got) == (i, names)
+        assert list(pos) == [float(i)] * n and list(vel) == [-float(i)] * n and list(eff) == [0.5] * n

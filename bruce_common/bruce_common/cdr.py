@@ -120,6 +120,7 @@ class NamedArrays:
         self.n_arrays = n_arrays
         self.with_u8 = with_u8
         self._names_raw: bytes | None = None
+        self._names_start = -1  # the offset the names started at in the last message read
         self._names: list[str] = []
 
     def read(self, buf: bytes):
@@ -128,13 +129,22 @@ class NamedArrays:
         sec, nsec = r.stamp()
         r.skip_string()  # frame_id
         mode = r.u8() if self.with_u8 else None
+        r._align(4)  # the sequence's count
         start = r.pos
-        raw = r.strings_raw()
-        if raw != self._names_raw:
-            r2 = Reader(buf)
-            r2.pos = start
-            self._names = r2.strings()
-            self._names_raw = raw
+        known = self._names_raw
+        # the names where the last message had them, byte for byte: the same (a CDR string sequence delimits
+        # itself, so equal bytes from the same offset parse to the same strings and end at the same place);
+        # 13 struct reads fewer per joint state
+        if known is not None and start == self._names_start and buf[start:start + len(known)] == known:
+            r.pos = start + len(known)
+        else:
+            raw = r.strings_raw()
+            if raw != known:
+                r2 = Reader(buf)
+                r2.pos = start
+                self._names = r2.strings()
+                self._names_raw = raw
+            self._names_start = start
         arrays = [r.f64_seq() for _ in range(self.n_arrays)]
         return sec, nsec, mode, self._names, arrays
 

@@ -44,7 +44,55 @@ def bench_core(seconds: float, params_dir=None) -> dict:
         t0 = clock()
         est.update(s)
         us[i] = (clock() - t0) * 1e6
-    return {"samples": len(samples), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US}
+    return {"samples": len(samples), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US,
+            "with_message_read": _core_with_message_read(samples, params_dir)}
+
+
+def _core_with_message_read(samples, params_dir=None) -> dict:
+    """The same samples as the sim's CDR messages (serialized once, beforehand), read as the node reads them
+    (bruce_common.cdr: the IMU, the foot switches, the joint state, the joints put in the model's order), then
+    the update: the node's path without the executor. A fresh estimator, so the state sequence is the same."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu, JointState
+
+    from bruce_common import cdr
+    from bruce_description import model as desc
+    from bruce_estimator.config import ESTIMATOR_PARAMS
+    from bruce_estimator.config import NODE_NAME as EST
+    from bruce_estimator.core import ComplementaryEstimator, EstimatorSample
+    from bruce_msgs.msg import FootContacts
+
+    d = Path(params_dir) if params_dir else None
+    est = ComplementaryEstimator(load_node_params(EST, ESTIMATOR_PARAMS, d / "estimator.yaml" if d else None))
+    wire = []
+    for s in samples:
+        sec, nsec = int(s.time), int(round((s.time % 1.0) * 1e9))
+        js = JointState(name=list(desc.JOINT_NAMES), position=s.q.tolist(), velocity=s.dq.tolist(),
+                        effort=[0.0] * desc.N_JOINTS)
+        imu = Imu()
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = (float(v) for v in s.gyro)
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = (float(v) for v in s.accel)
+        c = FootContacts(left_toe=bool(s.contacts[0]), left_heel=bool(s.contacts[1]), right_toe=bool(s.contacts[2]),
+                         right_heel=bool(s.contacts[3]))
+        for m in (js, imu, c):
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        wire.append((serialize_message(imu), serialize_message(c), serialize_message(js)))
+    reader = cdr.NamedArrays(3, with_u8=False)
+    contacts = np.zeros(4, dtype=bool)
+    index = None
+    us = np.empty(len(wire))
+    clock = time.perf_counter
+    for i, (imu_b, c_b, js_b) in enumerate(wire):
+        t0 = clock()
+        _s, _n, gyro, accel = cdr.read_imu(imu_b)
+        _s, _n, contacts[:] = cdr.read_foot_contacts(c_b)
+        sec, nsec, _mode, names, (pos, vel, _eff) = reader.read(js_b)
+        if index is None:
+            index = np.array([list(names).index(j) for j in desc.JOINT_NAMES])
+        q, dq = np.asarray(pos, dtype=float)[index], np.asarray(vel, dtype=float)[index]
+        est.update(EstimatorSample(sec + nsec * 1e-9, q, dq, gyro, accel, contacts))
+        us[i] = (clock() - t0) * 1e6
+    return {"samples": len(wire), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US}
 
 
 def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dict:
@@ -95,8 +143,10 @@ def run(out: Path, seconds: float = 10.0, params_dir=None) -> dict:
     node = bench_node(seconds, params_dir)
     res = {"core": core, "node": node}
     (out / "estimator.json").write_text(json.dumps(res, indent=2))
-    print(f"bench estimator: core update p50 {core['update_us']['p50']:.0f} / p99 {core['update_us']['p99']:.0f} us "
-          f"(in-process); node update with the message read p50 {node['update_us_p50']:.0f} / p99 "
-          f"{node['update_us_p99']:.0f} us (target p99 < {TARGET_P99_US:.0f}); {node['estimates_per_sim_second']:.0f} "
-          f"estimates per sim second at {node['input_rate_hz']:.0f} Hz input -> {out / 'estimator.json'}")
+    wm = core["with_message_read"]["update_us"]
+    print(f"bench estimator: core update p50 {core['update_us']['p50']:.0f} / p99 {core['update_us']['p99']:.0f} us, "
+          f"with the message read p50 {wm['p50']:.0f} / p99 {wm['p99']:.0f} us (in-process); node update with the "
+          f"message read p50 {node['update_us_p50']:.0f} / p99 {node['update_us_p99']:.0f} us (real time); "
+          f"target p99 < {TARGET_P99_US:.0f}; {node['estimates_per_sim_second']:.0f} estimates per sim second at "
+          f"{node['input_rate_hz']:.0f} Hz input -> {out / 'estimator.json'}")
     return res
