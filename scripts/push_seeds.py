@@ -50,9 +50,8 @@ def _walk(task) -> tuple:
         return InprocRunner(sim_overrides={"sensor_noise": True, **sim}, planner_overrides=cfg.get("planner", {}),
                             wbc_overrides=cfg.get("wbc", {}))
 
-    br._runner = runner  # the bench's push walk, with this configuration's nodes
-    info = {}
-    ok = bool(br.push_survived(direction, phase, impulse, seed=seed, info=info))
+    info = {}  # the bench's push walk, with this configuration's nodes
+    ok = bool(br.push_survived(direction, phase, impulse, seed=seed, info=info, make_runner=runner))
     return name, (direction, phase, impulse), seed, ok, info["stance"]
 
 

@@ -184,6 +184,7 @@ def test_main_job_tour_with_pushes_on_the_full_graph(ros_domain, tmp_path):
 
 
 def _stand_for_10_s(rclpy_node, node_process, mode):
+    from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
 
     from bruce_common.ros_runtime import reliable_qos as _qos
@@ -192,7 +193,8 @@ def _stand_for_10_s(rclpy_node, node_process, mode):
     rclpy_node.create_subscription(Odometry, "sim/ground_truth", truth.append, _qos())
     hold = node_process("bruce_bringup.hold_node", PARAMS / "hold.yaml", "-p", "use_sim_time:=true")
     sim = node_process(SIM, PARAMS / "sim.yaml", "-p", f"time_mode:={mode}", "-p", "diagnostics_rate_hz:=2.0")
-    probe = Probe(rclpy_node)
+    diag = []  # the sim's own counts, for a failure's message (not the 500 Hz sensor streams: a load of their own)
+    rclpy_node.create_subscription(DiagnosticArray, "/diagnostics", diag.append, _qos(10))
 
     def sim_time():
         return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
@@ -202,7 +204,8 @@ def _stand_for_10_s(rclpy_node, node_process, mode):
         graph = {"joint_commands publishers": rclpy_node.count_publishers("joint_commands"),
                  "joint_commands subscribers": rclpy_node.count_subscribers("joint_commands"),
                  "joint_states subscribers": rclpy_node.count_subscribers("joint_states")}
-        seen = {"truth messages": len(truth), "sim time": sim_time(), "sim diagnostics": probe.diag()[0]}
+        last = {kv.key: kv.value for kv in diag[-1].status[0].values} if diag else {}
+        seen = {"truth messages": len(truth), "sim time": sim_time(), "sim diagnostics": last}
         outs = {name: p.stop()[1][-2000:] for name, p in (("hold", hold), ("sim", sim))}
         pytest.fail(f"sim time did not reach 10 s: {seen} {graph} {outs}")
     heights = [m.pose.pose.position.z for m in truth]

@@ -55,10 +55,11 @@ class DaqpBackend(QPBackend):
 
     def solve(self, H, f, A, lo, hi, h_changed: bool = True) -> QPResult:
         eq = lo == hi
-        sense_changed = self.model is None or eq.tobytes() != self._eq.tobytes()  # np.array_equal: 4 us more
+        eq_bytes = eq.tobytes()  # compared as bytes: np.array_equal costs 4 us more
+        sense_changed = self.model is None or eq_bytes != self._eq_bytes
         t0 = time.perf_counter()
         if self.model is None:
-            self._eq = eq
+            self._eq_bytes = eq_bytes
             self.sense[:] = np.where(eq, 5, 0)
             self.model = self._daqp.Model()
             self.model.setup(np.ascontiguousarray(H, dtype=float), f, np.ascontiguousarray(A, dtype=float), hi, lo,
@@ -66,7 +67,7 @@ class DaqpBackend(QPBackend):
         else:
             kw = {}
             if sense_changed:
-                self._eq = eq
+                self._eq_bytes = eq_bytes
                 self.sense[:] = np.where(eq, 5, 0)
                 kw["sense"] = self.sense
             if h_changed:

@@ -56,14 +56,16 @@ def _runner(**sim):
 
 
 def push_survived(direction_deg: float, phase: float, impulse: float, seed: int = 0, walk_from_s: float = WALK_FROM_S,
-                  push_after_s: float = PUSH_AFTER_S, recover_s: float = RECOVER_S, info: dict | None = None) -> bool:
+                  push_after_s: float = PUSH_AFTER_S, recover_s: float = RECOVER_S, info: dict | None = None,
+                  make_runner=None) -> bool:
     """Walk at 0.3 m/s from walk_from_s; at the first touchdown after push_after_s plus phase x T_nom,
     push the torso with impulse / 0.1 s N for 0.1 s in the world direction; survive recover_s more.
     ``info`` (optional) gets the stance foot of the pushed step ("left" / "right"): the first swing foot is
     the one the DCM is farther from, so the sensor noise's seed decides it (seed 0: left). The robot is
     mirror-symmetric: one stance side over all directions covers every push, but a direction pushes a
-    different way on the other side (90 deg, left: towards the stance foot in left stance)."""
-    r = _runner(seed=seed)
+    different way on the other side (90 deg, left: towards the stance foot in left stance). ``make_runner``
+    (optional): builds the in-process runner from the sim's overrides (other nodes' parameters)."""
+    r = (make_runner or _runner)(seed=seed)
     r.run_until(walk_from_s)
     r.set_command(WALK_SPEED, 0.0, 0.0)
     r.start_walking()
