@@ -95,3 +95,31 @@ def test_the_cached_names_hold_when_the_frame_moves_them_and_a_longer_list_is_re
         sec, _nsec, _mode, got, (pos, vel, eff) = reader.read(serialize_message(js))
         assert (sec, got) == (i, names)
         assert list(pos) == [float(i)] * n and list(vel) == [-float(i)] * n and list(eff) == [0.5] * n
+
+
+def test_a_reader_of_the_first_arrays_stops_before_the_rest():
+    """The estimator reads positions and velocities only: the same values as a reader of all three."""
+    from sensor_msgs.msg import JointState
+
+    js = JointState(name=list(desc.JOINT_NAMES), position=[1.0] * 10, velocity=[2.0] * 10, effort=[3.0] * 10)
+    _stamp(js, 4, 5, "x")
+    buf = serialize_message(js)
+    *head2, (p2, v2) = cdr.NamedArrays(2, with_u8=False).read(buf)
+    *head3, (p3, v3, _e3) = cdr.NamedArrays(3, with_u8=False).read(buf)
+    assert head2 == head3
+    np.testing.assert_array_equal(np.c_[p2, v2], np.c_[p3, v3])
+
+
+@pytest.mark.parametrize("cut", [3, 15, 20, -1])
+def test_a_truncated_imu_or_foot_contacts_raises_for_the_fallback(cut):
+    from sensor_msgs.msg import Imu
+
+    from bruce_msgs.msg import FootContacts
+
+    imu, fc = Imu(), FootContacts()
+    _stamp(imu, 1, 2, "imu_link")
+    _stamp(fc, 1, 2, "")
+    for read, buf in ((cdr.read_imu, serialize_message(imu)), (cdr.read_foot_contacts, serialize_message(fc))):
+        if cut < len(buf):
+            with pytest.raises(cdr.CdrError):
+                read(buf[:cut])

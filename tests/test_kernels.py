@@ -26,11 +26,12 @@ runner.run_until(0.5)
 runner.set_command(0.2, 0.0, 0.0)
 runner.start_walking()
 runner.run_until(1.5)  # standing and walking ticks, swing IK included
-s = runner.sim.sensors()  # and a sample as the node reads it from a message: read-only arrays
-arrays = [np.array(a, dtype=float) for a in (s.q, s.dq, s.gyro, s.accel)]
-for a in arrays:
-    a.setflags(write=False)
-runner.est.update(EstimatorSample(s.time + 0.002, *arrays, s.contacts))
+s = runner.sim.sensors()  # and samples as the node reads them from messages: the IMU's arrays read-only views
+for i, n_writable in enumerate((2, 0)):  # the joints copied into the model's order (writable), or all read-only
+    arrays = [np.array(a, dtype=float) for a in (s.q, s.dq, s.gyro, s.accel)]
+    for a in arrays[n_writable:]:
+        a.setflags(write=False)
+    runner.est.update(EstimatorSample(s.time + 0.002 * (i + 1), *arrays, s.contacts))
 after = signatures()
 new = {k: (before[k], after[k]) for k in after if after[k] != before[k]}
 assert not runner.log.fell

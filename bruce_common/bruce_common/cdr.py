@@ -17,7 +17,7 @@ import numpy as np
 
 CDR_LE = b"\x00\x01"  # encapsulation kind: plain CDR, little-endian
 _U32 = struct.Struct("<I")
-_I32U32 = struct.Struct("<iI")
+_HEADER = struct.Struct("<iII")  # std_msgs/Header at the start of a message: stamp (sec, nanosec), frame_id's length
 _F64 = np.dtype("<f8")
 
 
@@ -26,6 +26,8 @@ class CdrError(ValueError):
 
 
 class Reader:
+    """A string sequence's reader (the joint names, read when they change)."""
+
     __slots__ = ("buf", "pos")
 
     def __init__(self, buf: bytes):
@@ -39,13 +41,6 @@ class Reader:
         if r:
             self.pos += n - r
 
-    def u8(self) -> int:
-        if self.pos >= len(self.buf):
-            raise CdrError("truncated")
-        v = self.buf[self.pos]
-        self.pos += 1
-        return v
-
     def u32(self) -> int:
         self._align(4)
         if self.pos + 4 > len(self.buf):
@@ -53,14 +48,6 @@ class Reader:
         (v,) = _U32.unpack_from(self.buf, self.pos)
         self.pos += 4
         return v
-
-    def stamp(self) -> tuple[int, int]:
-        self._align(4)
-        if self.pos + 8 > len(self.buf):
-            raise CdrError("truncated")
-        sec, nsec = _I32U32.unpack_from(self.buf, self.pos)
-        self.pos += 8
-        return sec, nsec
 
     def string(self) -> str:
         n = self.u32()
@@ -89,32 +76,29 @@ class Reader:
     def strings(self) -> list[str]:
         return [self.string() for _ in range(self.u32())]
 
-    def f64_seq(self) -> np.ndarray:
-        n = self.u32()
-        if n:
-            self._align(8)
-        end = self.pos + 8 * n
-        if end > len(self.buf):
-            raise CdrError("truncated sequence")
-        a = np.frombuffer(self.buf, _F64, n, self.pos)
-        self.pos = end
-        return a
 
-    def f64(self, n: int) -> np.ndarray:
-        """n doubles in a row (a fixed-size array or consecutive double fields)."""
-        self._align(8)
-        end = self.pos + 8 * n
-        if end > len(self.buf):
-            raise CdrError("truncated")
-        a = np.frombuffer(self.buf, _F64, n, self.pos)
-        self.pos = end
-        return a
+def _after_header(buf: bytes) -> tuple[int, int, int]:
+    """(sec, nanosec, the offset after the frame_id) of a message that starts with a std_msgs/Header: the
+    fixed layout read in one struct call (the readers below run for every sample of the control loop)."""
+    if len(buf) < 16 or buf[0:2] != CDR_LE:
+        raise CdrError("not little-endian plain CDR")
+    sec, nsec, n = _HEADER.unpack_from(buf, 4)
+    end = 16 + n
+    if n == 0 or end > len(buf):
+        raise CdrError("bad string")
+    return sec, nsec, end
+
+
+def _aligned(pos: int, n: int) -> int:
+    """``pos`` moved up to a multiple of n from the end of the encapsulation header."""
+    return pos + (-(pos - 4) % n)
 
 
 class NamedArrays:
     """Reads a header, an optional uint8 and a string sequence followed by float64 sequences (the layout of
     sensor_msgs/JointState and bruce_msgs/JointCommand); the names are decoded only when their bytes differ
-    from the last message's (a robot's joint names do not change from one message to the next)."""
+    from the last message's (a robot's joint names do not change from one message to the next). Only the
+    first ``n_arrays`` sequences are read (a reader that needs no efforts stops before them)."""
 
     def __init__(self, n_arrays: int, with_u8: bool):
         self.n_arrays = n_arrays
@@ -125,42 +109,65 @@ class NamedArrays:
 
     def read(self, buf: bytes):
         """(sec, nanosec, mode or None, names, [arrays...])."""
-        r = Reader(buf)
-        sec, nsec = r.stamp()
-        r.skip_string()  # frame_id
-        mode = r.u8() if self.with_u8 else None
-        r._align(4)  # the sequence's count
-        start = r.pos
+        sec, nsec, pos = _after_header(buf)
+        size = len(buf)
+        mode = None
+        if self.with_u8:
+            if pos >= size:
+                raise CdrError("truncated")
+            mode = buf[pos]
+            pos += 1
+        start = pos = _aligned(pos, 4)  # the sequence's count
         known = self._names_raw
         # the names where the last message had them, byte for byte: the same (a CDR string sequence delimits
         # itself, so equal bytes from the same offset parse to the same strings and end at the same place);
         # 13 struct reads fewer per joint state
         if known is not None and start == self._names_start and buf[start:start + len(known)] == known:
-            r.pos = start + len(known)
+            pos = start + len(known)
         else:
+            r = Reader(buf)
+            r.pos = start
             raw = r.strings_raw()
             if raw != known:
-                r2 = Reader(buf)
-                r2.pos = start
-                self._names = r2.strings()
+                r.pos = start
+                self._names = r.strings()
                 self._names_raw = raw
             self._names_start = start
-        arrays = [r.f64_seq() for _ in range(self.n_arrays)]
+            pos = start + len(raw)
+        arrays = []
+        for _ in range(self.n_arrays):
+            pos = _aligned(pos, 4)
+            if pos + 4 > size:
+                raise CdrError("truncated")
+            (n,) = _U32.unpack_from(buf, pos)
+            pos += 4
+            if n:
+                pos = _aligned(pos, 8)
+            end = pos + 8 * n
+            if end > size:
+                raise CdrError("truncated sequence")
+            arrays.append(np.frombuffer(buf, _F64, n, pos))
+            pos = end
         return sec, nsec, mode, self._names, arrays
+
+
+IMU_GYRO = 8 * (4 + 9)  # the angular velocity's offset in the Imu's doubles: after the orientation and its covariance
+IMU_ACCEL = IMU_GYRO + 8 * (3 + 9)  # the linear acceleration's: after the angular velocity and its covariance
+IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
 
 
 def read_imu(buf: bytes):
     """sensor_msgs/Imu: (sec, nanosec, angular_velocity (3,), linear_acceleration (3,))."""
-    r = Reader(buf)
-    sec, nsec = r.stamp()
-    r.skip_string()  # frame_id
-    d = r.f64(4 + 9 + 3 + 9 + 3 + 9)  # orientation, its covariance, angular velocity, ..., linear acceleration, ...
-    return sec, nsec, d[13:16], d[25:28]
+    sec, nsec, pos = _after_header(buf)
+    pos = _aligned(pos, 8)
+    if pos + 8 * IMU_DOUBLES > len(buf):
+        raise CdrError("truncated")
+    return sec, nsec, np.frombuffer(buf, _F64, 3, pos + IMU_GYRO), np.frombuffer(buf, _F64, 3, pos + IMU_ACCEL)
 
 
 def read_foot_contacts(buf: bytes):
     """bruce_msgs/FootContacts: (sec, nanosec, (left_toe, left_heel, right_toe, right_heel))."""
-    r = Reader(buf)
-    sec, nsec = r.stamp()
-    r.skip_string()  # frame_id
-    return sec, nsec, (r.u8() != 0, r.u8() != 0, r.u8() != 0, r.u8() != 0)
+    sec, nsec, pos = _after_header(buf)
+    if pos + 4 > len(buf):
+        raise CdrError("truncated")
+    return sec, nsec, (buf[pos] != 0, buf[pos + 1] != 0, buf[pos + 2] != 0, buf[pos + 3] != 0)

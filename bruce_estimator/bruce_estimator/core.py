@@ -84,26 +84,28 @@ class ComplementaryEstimator:
         self.mass = self.robot.total_mass
         self._pts = {side: np.zeros((3, 3)) for side in SIDES}
         self._pts_vel = {side: np.zeros((3, 3)) for side in SIDES}
+        self._nowhere = np.zeros(3)  # the anchor argument of a foot without one
         self.rejected_samples = 0
         self.repeated_samples = 0  # samples with the previous sample's stamp, skipped
         self.warm_up()
         self.reset()
 
     def warm_up(self) -> None:
-        """Two updates on the stand pose, once with writable and once with read-only input arrays (the node's
-        CDR reader hands out read-only views of the message), so that every compiled kernel is loaded now -
+        """Two updates on the stand pose with writable input arrays, with the IMU's read-only (the node's CDR
+        reader hands out read-only views of the message; the joints are copied into the model's order) and
+        with all of them read-only, so that every compiled kernel is loaded now -
         or compiled, if the on-disk cache is stale - with the argument types of the real samples, not at
         the first sample. A cold cache costs seconds, during which a running robot gets no estimate
         (measured: the real-time graph's first run after a kernel change fell while the estimator compiled
         the read-only variants). Leaves no state behind."""
         q = self.robot.stand_joint_positions
-        for writable in (True, False):
+        for n_writable in (4, 2, 0):  # how many of q, dq, gyro, accel are writable
             self.reset(base_rot=np.eye(3))
             for i in range(2):
                 arrays = [np.array(a, dtype=float) for a in (q, np.zeros(desc.N_JOINTS), np.zeros(3),
                                                              (0.0, 0.0, GRAVITY))]
-                for a in arrays:
-                    a.setflags(write=writable)
+                for a in arrays[n_writable:]:
+                    a.setflags(write=False)
                 self.update(EstimatorSample(0.002 * (i + 1), *arrays, np.ones(4, dtype=bool)))
         self.rejected_samples = self.repeated_samples = 0
 
@@ -123,7 +125,9 @@ class ComplementaryEstimator:
         self.last_input_time: float | None = None
         self.slip_samples = 0  # samples whose kinematic velocity was down-weighted by the slip gate
         self.bias_learning_samples = 0  # samples in which the gyro bias was learnt (the robot standing still)
-        self._v_kin_prev: np.ndarray | None = None
+        self._v_kin_prev = np.zeros(3)  # the last kinematic base velocity ...
+        self._have_v_kin = False  # ... if there is one (none across a flight phase)
+        self._v_kin = np.zeros(3)
         self._acc_kin = np.zeros(3)  # low-passed world base acceleration from the leg kinematics
 
     # -------------------------------------------------------------------
@@ -168,10 +172,8 @@ class ComplementaryEstimator:
         self.state.reason = reason
 
     def _sample_ok(self, s: EstimatorSample) -> bool:
-        for a in (s.q, s.dq, s.gyro, s.accel):  # a NaN or inf anywhere makes a @ a non-finite
-            if not math.isfinite(a @ a):
-                return False
-        return s.q.shape == (desc.N_JOINTS,) and s.dq.shape == (desc.N_JOINTS,) and math.isfinite(s.time)
+        return (s.q.shape == (desc.N_JOINTS,) and s.dq.shape == (desc.N_JOINTS,) and s.gyro.shape == (3,)
+                and s.accel.shape == (3,) and math.isfinite(s.time) and K.all_finite(s.q, s.dq, s.gyro, s.accel))
 
     # orientation ------------------------------------------------------------
     def _initialise(self, s: EstimatorSample) -> StateEstimate:
@@ -204,28 +206,21 @@ class ComplementaryEstimator:
         self.state.base_rot = pin.rpy.rpyToMatrix(roll, pitch, 0.0)
         self._initialised = True
 
-    def _still(self, s: EstimatorSample) -> bool:
-        """The robot stands still (both feet in contact, the gyro quiet, |f| close to g): the accelerometer
-        is then a clean gravity reference, and only then is the gyro bias learnt. While walking the specific
-        force carries the gait's accelerations, whose average over a step is not zero in the gated samples;
-        an integrator fed with them learns a false bias (measured: the pitch estimate 1.9 deg off after
-        30 s at 0.3 m/s with learning always on, 0.3 deg with it frozen while walking)."""
-        p = self.p
-        if self._debounced["l"] < 0 or self._debounced["r"] < 0:
-            return False
-        w = s.gyro - self.gyro_bias
-        if w @ w > p.gyro_bias_still_rate ** 2:
-            return False
-        return abs(math.sqrt(s.accel @ s.accel) - GRAVITY) < p.gyro_bias_still_accel
-
     def _update_orientation(self, s: EstimatorSample, dt: float) -> None:
+        """The attitude step (kernels.attitude_step). The gyro bias is learnt only while the robot stands still
+        (both feet in contact, the gyro quiet, |f| close to g): the accelerometer is then a clean gravity
+        reference. While walking the specific force carries the gait's accelerations, whose average over a
+        step is not zero in the gated samples; an integrator fed with them learns a false bias (measured: the
+        pitch estimate 1.9 deg off after 30 s at 0.3 m/s with learning always on, 0.3 deg with it frozen while
+        walking)."""
         st, p = self.state, self.p
         omega_body, angvel = np.empty(3), np.empty(3)
-        learn = self._still(s)
-        self.bias_learning_samples += learn
-        st.base_rot = K.attitude_step(st.base_rot, s.gyro, self.gyro_bias, s.accel, self._acc_kin,
-                                      p.accel_compensation_tc > 0.0, p.orientation_gain, p.gyro_bias_gain,
-                                      learn, p.accel_gate, GRAVITY, dt, omega_body, angvel)
+        both_feet = self._debounced["l"] >= 0 and self._debounced["r"] >= 0
+        st.base_rot, learnt = K.attitude_step(
+            st.base_rot, s.gyro, self.gyro_bias, s.accel, self._acc_kin, p.accel_compensation_tc > 0.0,
+            p.orientation_gain, p.gyro_bias_gain, both_feet, p.gyro_bias_still_rate, p.gyro_bias_still_accel,
+            p.accel_gate, GRAVITY, dt, omega_body, angvel)
+        self.bias_learning_samples += learnt
         self._omega_body = omega_body
         st.base_angvel = angvel
 
@@ -279,59 +274,35 @@ class ComplementaryEstimator:
             st.contact[side] = self._debounced[side] >= 0
 
     def _update_translation(self, dt: float, accel: np.ndarray) -> None:
-        """IMU propagation, then the pull towards the stance-leg kinematics. With the
-        stance points r (base frame) and their joint-induced velocities v_r, a fixed
-        foot gives v_base = -R (w_b x r + v_r) and p_base = anchor - R r; with two feet
-        in stance the mean point is used (both relations are linear in r, v_r, anchor)."""
+        """IMU propagation, then the pull towards the stance-leg kinematics (kernels.translation_step). With the
+        stance points r (base frame) and their joint-induced velocities v_r, a fixed foot gives
+        v_base = -R (w_b x r + v_r) and p_base = anchor - R r; with two feet in stance the mean point is used
+        (both relations are linear in r, v_r, anchor). New arrays: an earlier estimate stays as it was."""
         st, p = self.state, self.p
-        rot = st.base_rot
-        pos, vel = st.base_pos.copy(), st.base_linvel.copy()  # fresh arrays: an earlier estimate stays as it was
-        if dt > 0:
-            K.propagate(pos, vel, rot, accel, GRAVITY, dt)
-        st.base_pos, st.base_linvel = pos, vel
-        stance = [side for side in SIDES if self.anchors[side] is not None]
-        if not stance:
-            self._v_kin_prev = None  # no kinematic velocity to differentiate across a flight phase
-            return
-        if len(stance) == 1:
-            side = stance[0]
-            r, v_r = self._pts[side][self._debounced[side]], self._pts_vel[side][self._debounced[side]]
-            anchor = self.anchors[side]
-        else:
-            (a, b) = stance
-            ia, ib = self._debounced[a], self._debounced[b]
-            r = 0.5 * (self._pts[a][ia] + self._pts[b][ib])
-            v_r = 0.5 * (self._pts_vel[a][ia] + self._pts_vel[b][ib])
-            anchor = 0.5 * (self.anchors[a] + self.anchors[b])
-        v_kin = np.empty(3)
-        self.slip_samples += K.kinematic_correction(pos, vel, rot, self._omega_body, r, v_r, anchor, dt,
-                                                    p.velocity_gain, p.position_gain, p.slip_velocity_gate,
-                                                    v_kin)
-        tc = p.accel_compensation_tc
-        if tc > 0.0 and dt > 0:
-            if self._v_kin_prev is not None:
-                self._acc_kin += (dt / (tc + dt)) * ((v_kin - self._v_kin_prev) / dt - self._acc_kin)
-            self._v_kin_prev = v_kin
-        # CoM height above the stance ground (the anchors' height), for omega
-        cb = self._com_b
-        com_z = pos[2] + rot[2, 0] * cb[0] + rot[2, 1] * cb[1] + rot[2, 2] * cb[2]
-        st.com_height = max(com_z - float(anchor[2]), p.min_com_height)
+        (left, right) = SIDES
+        a_l, a_r = self.anchors[left], self.anchors[right]
+        i_l = self._debounced[left] if a_l is not None else -1
+        i_r = self._debounced[right] if a_r is not None else -1
+        nowhere = self._nowhere
+        st.base_pos, st.base_linvel, slipped, self._have_v_kin, stance, height = K.translation_step(
+            st.base_pos, st.base_linvel, st.base_rot, accel, GRAVITY, dt, self._omega_body, self._pts[left],
+            self._pts_vel[left], i_l, nowhere if a_l is None else a_l, self._pts[right], self._pts_vel[right], i_r,
+            nowhere if a_r is None else a_r, p.velocity_gain, p.position_gain, p.slip_velocity_gate, self._acc_kin,
+            self._v_kin_prev, self._have_v_kin, p.accel_compensation_tc, self._com_b, self._v_kin)
+        self.slip_samples += slipped
+        if stance:  # the CoM's height above the stance ground (the anchors' height), for omega
+            st.com_height = max(height, p.min_com_height)
 
     def _update_com(self) -> None:
+        """The CoM, omega and the DCM (kernels.com_dcm). With ``dcm_angular_momentum`` the DCM's velocity is the
+        angular momentum about the stance point over m h, c' + (L x e_z) / (m h): it changes only by gravity's
+        moment (m g (c - p)), whatever the legs do, while c' also carries the reaction to the swing leg's
+        motion, which a LIPM (and the planner's prediction) does not have."""
         st = self.state
-        com_pos, com_vel = np.empty(3), np.empty(3)
-        K.com_state(st.base_pos, st.base_linvel, st.base_rot, st.base_angvel, self._com_b, self._vcom_b, com_pos,
-                    com_vel)
-        st.com_pos, st.com_vel = com_pos, com_vel
-        st.omega = omega = math.sqrt(GRAVITY / st.com_height)
-        if self.p.dcm_angular_momentum:
-            # The angular momentum about the stance point over m h is c' + (L x e_z) / (m h): it changes only by
-            # gravity's moment (m g (c - p)), whatever the legs do, while c' also carries the reaction to the swing
-            # leg's motion, which a LIPM (and the planner's prediction) does not have.
-            L = st.base_rot @ self._L_b
+        use_L = self.p.dcm_angular_momentum
+        L = st.base_rot @ self._L_b if use_L else self._L_b
+        if use_L:
             st.angular_momentum = L
-            k = 1.0 / (self.mass * st.com_height)
-            vx, vy = com_vel[0] + k * L[1], com_vel[1] - k * L[0]
-        else:
-            vx, vy = com_vel[0], com_vel[1]
-        st.dcm = np.array((com_pos[0] + vx / omega, com_pos[1] + vy / omega))
+        st.com_pos, st.com_vel, st.omega, st.dcm = K.com_dcm(
+            st.base_pos, st.base_linvel, st.base_rot, st.base_angvel, self._com_b, self._vcom_b, st.com_height,
+            GRAVITY, L, use_L, self.mass)

@@ -14,14 +14,21 @@ from bruce_common.fastmath import exp3
 
 
 @njit(cache=True)
-def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, learn_bias, gate, g, dt, omega_body,
-                  angvel):
+def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, both_feet, still_rate, still_accel,
+                  gate, g, dt, omega_body, angvel):
     """Gyro integration on SO(3) corrected towards the accelerometer's up direction (Mahony-style, with an
-    integral gyro-bias term, updated only when ``learn_bias``); the correction is skipped while |f| differs
-    from g by more than ``gate``. ``compensate``: f minus the base acceleration (``acc_kin``, world frame)
-    first. Returns the new R; writes omega_body (bias removed) and angvel (world) in place, and the bias."""
+    integral gyro-bias term); the correction is skipped while |f| differs from g by more than ``gate``.
+    ``compensate``: f minus the base acceleration (``acc_kin``, world frame) first. The bias is learnt only
+    while the robot stands still: ``both_feet`` in contact, |gyro - bias| <= ``still_rate`` and |f| within
+    ``still_accel`` of g. Returns (the new R, whether the robot stood still); writes omega_body (bias removed)
+    and angvel (world) in place, and the bias."""
     for i in range(3):
         omega_body[i] = gyro[i] - bias[i]
+    learn_bias = False
+    if both_feet:
+        w2 = omega_body[0] * omega_body[0] + omega_body[1] * omega_body[1] + omega_body[2] * omega_body[2]
+        f_norm = math.sqrt(accel[0] * accel[0] + accel[1] * accel[1] + accel[2] * accel[2])
+        learn_bias = w2 <= still_rate * still_rate and abs(f_norm - g) < still_accel
     fx, fy, fz = accel[0], accel[1], accel[2]
     if compensate:  # f - R^T a_kin
         fx -= R[0, 0] * acc_kin[0] + R[1, 0] * acc_kin[1] + R[2, 0] * acc_kin[2]
@@ -49,7 +56,21 @@ def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, le
                 Rn[i, j] = R[i, 0] * E[0, j] + R[i, 1] * E[1, j] + R[i, 2] * E[2, j]
     for i in range(3):
         angvel[i] = Rn[i, 0] * omega_body[0] + Rn[i, 1] * omega_body[1] + Rn[i, 2] * omega_body[2]
-    return Rn
+    return Rn, learn_bias
+
+
+@njit(cache=True)
+def _finite(a):
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def all_finite(q, dq, gyro, accel):
+    """No NaN or inf in a sample's arrays."""
+    return _finite(q) and _finite(dq) and _finite(gyro) and _finite(accel)
 
 
 @njit(cache=True)
@@ -96,6 +117,45 @@ def kinematic_correction(pos, vel, R, omega_body, r, v_r, anchor, dt, velocity_g
 
 
 @njit(cache=True)
+def translation_step(pos0, vel0, R, accel, g, dt, omega_body, pts_l, vel_l, i_l, anchor_l, pts_r, vel_r, i_r, anchor_r,
+                     velocity_gain, position_gain, slip_gate, acc_kin, v_kin_prev, have_prev, tc, com_b, v_kin):
+    """The base's translation step: IMU propagation from (pos0, vel0), then the pull towards the stance-leg
+    kinematics (``kinematic_correction``) about the anchored stance point - the left foot's row ``i_l`` of its
+    points, the right's ``i_r``, -1 where a foot anchors nothing, their mean when both do - and the low-passed
+    kinematic base acceleration (``acc_kin``, time constant ``tc``, 0 = off; from the last kinematic velocity
+    ``v_kin_prev`` when ``have_prev``; both updated in place). Returns (pos, vel: new arrays, 1 when the slip
+    gate acted, whether ``v_kin_prev`` now holds a kinematic velocity, whether a stance point was used, the
+    CoM's height above its anchor)."""
+    pos, vel = pos0.copy(), vel0.copy()
+    if dt > 0:
+        propagate(pos, vel, R, accel, g, dt)
+    if i_l < 0 and i_r < 0:
+        return pos, vel, 0, False, False, 0.0
+    r, v_r, anchor = np.empty(3), np.empty(3), np.empty(3)
+    for i in range(3):
+        if i_r < 0:
+            r[i], v_r[i], anchor[i] = pts_l[i_l, i], vel_l[i_l, i], anchor_l[i]
+        elif i_l < 0:
+            r[i], v_r[i], anchor[i] = pts_r[i_r, i], vel_r[i_r, i], anchor_r[i]
+        else:
+            r[i] = 0.5 * (pts_l[i_l, i] + pts_r[i_r, i])
+            v_r[i] = 0.5 * (vel_l[i_l, i] + vel_r[i_r, i])
+            anchor[i] = 0.5 * (anchor_l[i] + anchor_r[i])
+    slipped = kinematic_correction(pos, vel, R, omega_body, r, v_r, anchor, dt, velocity_gain, position_gain, slip_gate,
+                                   v_kin)
+    if tc > 0.0 and dt > 0:
+        if have_prev:
+            k = dt / (tc + dt)
+            for i in range(3):
+                acc_kin[i] += k * ((v_kin[i] - v_kin_prev[i]) / dt - acc_kin[i])
+        for i in range(3):
+            v_kin_prev[i] = v_kin[i]
+        have_prev = True
+    com_z = pos[2] + R[2, 0] * com_b[0] + R[2, 1] * com_b[1] + R[2, 2] * com_b[2]
+    return pos, vel, slipped, have_prev, True, com_z - anchor[2]
+
+
+@njit(cache=True)
 def com_state(pos, vel, R, angvel, com_b, vcom_b, com_pos, com_vel):
     """The CoM from the base pose and its base-frame position and velocity: c = p + R c_b,
     c' = v + w x (R c_b) + R c_b'."""
@@ -106,6 +166,24 @@ def com_state(pos, vel, R, angvel, com_b, vcom_b, com_pos, com_vel):
     cross = (wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx)
     for i in range(3):
         com_vel[i] = vel[i] + cross[i] + R[i, 0] * vcom_b[0] + R[i, 1] * vcom_b[1] + R[i, 2] * vcom_b[2]
+
+
+@njit(cache=True)
+def com_dcm(pos, vel, R, angvel, com_b, vcom_b, com_height, g, L, use_L, mass):
+    """The CoM (``com_state``), omega = sqrt(g / h) and the DCM xi = c + v / omega, with v = c' + (L x e_z) / (m h)
+    when ``use_L`` (L the centroidal angular momentum, world frame), else c'. Returns (c, c', omega, xi): new
+    arrays."""
+    com_pos, com_vel = np.empty(3), np.empty(3)
+    com_state(pos, vel, R, angvel, com_b, vcom_b, com_pos, com_vel)
+    omega = math.sqrt(g / com_height)
+    if use_L:
+        k = 1.0 / (mass * com_height)
+        vx, vy = com_vel[0] + k * L[1], com_vel[1] - k * L[0]
+    else:
+        vx, vy = com_vel[0], com_vel[1]
+    dcm = np.empty(2)
+    dcm[0], dcm[1] = com_pos[0] + vx / omega, com_pos[1] + vy / omega
+    return com_pos, com_vel, omega, dcm
 
 
 @njit(cache=True)
@@ -130,9 +208,14 @@ def foot_points(R, pos, vel6, offsets, pts, vel):
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module."""
     R, z3 = np.eye(3), np.zeros(3)
-    attitude_step(R, z3, z3.copy(), np.array([0.0, 0.0, 9.81]), z3, False, 0.5, 0.05, True, 3.0, 9.81, 0.002, z3.copy(),
-                  z3.copy())
+    attitude_step(R, z3, z3.copy(), np.array([0.0, 0.0, 9.81]), z3, False, 0.5, 0.05, True, 0.05, 0.5, 3.0, 9.81, 0.002,
+                  z3.copy(), z3.copy())
+    all_finite(z3, z3, z3, z3)
     propagate(z3.copy(), z3.copy(), R, z3, 9.81, 0.002)
     kinematic_correction(z3.copy(), z3.copy(), R, z3, z3, z3, z3, 0.002, 10.0, 20.0, 0.15, z3.copy())
+    p33 = np.zeros((3, 3))
+    translation_step(z3, z3, R, z3, 9.81, 0.002, z3, p33, p33, 2, z3, p33, p33, -1, z3, 10.0, 20.0, 0.15, z3.copy(),
+                     z3.copy(), True, 0.05, z3, z3.copy())
     com_state(z3, z3, R, z3, z3, z3, z3.copy(), z3.copy())
+    com_dcm(z3, z3, R, z3, z3, z3, 0.3, 9.81, z3, True, 4.0)
     foot_points(R, z3, np.zeros(6), np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((3, 3)))

@@ -86,7 +86,7 @@ class EstimatorNode:
         n.create_subscription(JointState, "joint_states", self._on_joints_raw, sensor, raw=True)
         self._types = {"imu": Imu, "contacts": FootContacts, "joints": JointState}
         self._Time = Time
-        self._js_reader = cdr.NamedArrays(3, with_u8=False)
+        self._js_reader = cdr.NamedArrays(2, with_u8=False)  # positions, velocities (no efforts)
         steady = ros_runtime.steady_clock()
         n.create_timer(1.0 / STALE_CHECK_HZ, self._check_stale, clock=steady)
         (housekeeping or Housekeeping(n)).every(1.0 / DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
@@ -137,7 +137,7 @@ class EstimatorNode:
     def _on_joints_raw(self, data: bytes) -> None:
         t0 = time.perf_counter()  # the update's time includes reading the message
         try:
-            sec, nsec, _mode, names, (pos, vel, _eff) = self._js_reader.read(data)
+            sec, nsec, _mode, names, (pos, vel) = self._js_reader.read(data)
         except cdr.CdrError:
             self._on_joints(self._fallback("joints", data))
             return

@@ -77,7 +77,7 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
         for m in (js, imu, c):
             m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
         wire.append((serialize_message(imu), serialize_message(c), serialize_message(js)))
-    reader = cdr.NamedArrays(3, with_u8=False)
+    reader = cdr.NamedArrays(2, with_u8=False)
     contacts = np.zeros(4, dtype=bool)
     index = None
     us = np.empty(len(wire))
@@ -86,7 +86,7 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
         t0 = clock()
         _s, _n, gyro, accel = cdr.read_imu(imu_b)
         _s, _n, contacts[:] = cdr.read_foot_contacts(c_b)
-        sec, nsec, _mode, names, (pos, vel, _eff) = reader.read(js_b)
+        sec, nsec, _mode, names, (pos, vel) = reader.read(js_b)
         if index is None:
             index = np.array([list(names).index(j) for j in desc.JOINT_NAMES])
         q, dq = np.asarray(pos, dtype=float)[index], np.asarray(vel, dtype=float)[index]
