@@ -49,6 +49,32 @@ def integrate(wbc, h):
     return pin.integrate(wbc.model, wbc.q, wbc.v * h)
 
 
+def test_set_state_gives_the_model_of_each_new_state():
+    """set_state fills views of Pinocchio's data bound once: at every new state they equal a fresh Pinocchio
+    computation from the same configuration (the base quaternion included), not the first state's values."""
+    wbc = WholeBodyController(params())
+    m = wbc.model
+    d = m.createData()
+    for seed in (1, 2, 3):
+        pos, rot, v_lin, w, q, dq = random_state(seed)
+        wbc.set_state(pos, rot, v_lin, w, q, dq)
+        quat = pin.Quaternion(rot)
+        np.testing.assert_allclose(wbc.q[3:7] * np.sign(wbc.q[6]), quat.coeffs() * np.sign(quat.w), atol=1e-12)
+        np.testing.assert_array_equal(wbc.q[0:3], pos)
+        np.testing.assert_array_equal(wbc.q[7:], q)
+        pin.computeAllTerms(m, d, wbc.q, wbc.v)
+        pin.updateFramePlacements(m, d)
+        for got, want in ((wbc.M, d.M), (wbc.nle, d.nle), (wbc.com, d.com[0]), (wbc.vcom, d.vcom[0]), (wbc.Ag, d.Ag),
+                          (wbc.dAg_v, d.dAg.dot(wbc.v)), (wbc.hg, d.Ag.dot(wbc.v))):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        for side, fid in wbc.ankle_ids.items():
+            np.testing.assert_allclose(wbc.pos_ankle[side], d.oMf[fid].translation, atol=1e-12)
+            np.testing.assert_allclose(wbc.rot_ankle[side], d.oMf[fid].rotation, atol=1e-12)
+        np.testing.assert_array_equal(wbc.J_base[0:3, 0:3], rot)
+        np.testing.assert_array_equal(wbc.J_base[3:6, 3:6], rot)
+        np.testing.assert_array_equal(wbc.vel_base, np.r_[v_lin, w])
+
+
 def test_task_jacobians_and_drifts_match_finite_differences():
     p = params()
     wbc = WholeBodyController(p)

@@ -35,7 +35,6 @@ import pinocchio as pin
 from bruce_common.params import ParamValues
 from bruce_common.qp import SOLVED, make_backend
 from bruce_description import model as desc
-from bruce_description.state import matrix_to_quat_wxyz
 
 from . import kernels as K
 from .config import REGULARISATION_GROUP, TASK_GROUP, task_gain_names
@@ -254,7 +253,14 @@ class WholeBodyController:
         self.J_base = np.zeros((6, self.nv))
         self.drift_base = np.zeros(6)
         self.vel_base = np.zeros(6)
-        self.J_ankle, self.drift_ankle, self.vel_ankle, self.pos_ankle, self.rot_ankle = {}, {}, {}, {}, {}
+        self.J_ankle, self.drift_ankle, self.vel_ankle = {}, {}, {}
+        # views of Pinocchio's data, which set_state's computeAllTerms and updateFramePlacements fill in place
+        # (eigenpy hands out views of the Eigen storage, allocated once by createData)
+        d = self.data
+        self.M = d.M  # full and symmetric in Pinocchio 4 (checked once at construction)
+        self.nle, self.com, self.vcom, self.Ag, self._dAg = d.nle, d.com[0], d.vcom[0], d.Ag, d.dAg
+        self.pos_ankle = {s: d.oMf[fid].translation for s, fid in self.ankle_ids.items()}
+        self.rot_ankle = {s: d.oMf[fid].rotation for s, fid in self.ankle_ids.items()}
         # each foot's contact points (CONTACTS order) as offsets in its ankle frame, and their rows in Jc
         self._foot_rows, self._foot_offsets = {}, {}
         for side in desc.SIDES:
@@ -279,9 +285,9 @@ class WholeBodyController:
             self._cop_blocks[side] = (np.ix_(idx, idx), 2.0 * self.cop_w * np.outer(d, d))
         self.swing_side: str | None = None
         self.robot_foot_offset  # noqa: B018 - the stand-pose frames, once
-        self._check_full_inertia()
+        self._check_pinocchio_data()
 
-    def _check_full_inertia(self) -> None:
+    def _check_pinocchio_data(self) -> None:
         """The tick uses data.M as a full symmetric matrix (Pinocchio 4 fills both triangles; older
         versions filled the upper one only): fail loudly at start-up rather than compute wrong torques."""
         m, d = self.model, self.model.createData()
@@ -290,16 +296,25 @@ class WholeBodyController:
         pin.computeAllTerms(m, d, q, np.full(self.nv, 0.1))
         if not np.allclose(d.M, d.M.T, atol=1e-12):
             raise RuntimeError("pinocchio.computeAllTerms left data.M unsymmetric: this Pinocchio is not supported")
+        # the views bound at construction must follow the data (a Pinocchio whose accessors return copies would
+        # leave the controller on the first state's model)
+        self.set_state(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q[7:], np.full(desc.N_JOINTS, 0.1))
+        d = self.data
+        fresh = (d.M, d.nle, d.com[0], d.vcom[0], d.Ag, *(d.oMf[f].translation for f in self.ankle_ids.values()),
+                 *(d.oMf[f].rotation for f in self.ankle_ids.values()))
+        bound = (self.M, self.nle, self.com, self.vcom, self.Ag, *self.pos_ankle.values(), *self.rot_ankle.values())
+        if not all(np.array_equal(a, b) for a, b in zip(bound, fresh)) or not np.array_equal(self._dAg, d.dAg):
+            raise RuntimeError("this Pinocchio's data accessors return copies, not views: not supported")
 
     # -------------------------------------------------------------------
     def set_state(self, base_pos, base_rot, base_linvel_world, base_angvel_world, q, dq) -> None:
         """Pinocchio configuration and velocity from a world-frame base state; every model quantity the
-        tasks, (8b) and (10) use, computed once."""
+        tasks, (8b) and (10) use, computed once. M, nle, the CoM, Ag and the frames' placements are views of
+        Pinocchio's data (bound at construction), updated in place here."""
         base_rot = np.asarray(base_rot, dtype=float)
-        self.q[0:3] = base_pos
-        w, x, y, z = matrix_to_quat_wxyz(base_rot)
-        self.q[3], self.q[4], self.q[5], self.q[6] = x, y, z, w
-        self.q[7:] = q
+        # the torso is the free flyer's own frame: in LOCAL_WORLD_ALIGNED its Jacobian is [R 0; 0 R] on the
+        # base columns, its drift zero, its velocity the world-frame base twist (no Pinocchio call needed)
+        K.base_state(self.q, self.J_base, self.vel_base, base_pos, base_rot, q, base_linvel_world, base_angvel_world)
         rt = base_rot.T
         self.v[0:3] = rt.dot(base_linvel_world)
         self.v[3:6] = rt.dot(base_angvel_world)
@@ -307,31 +322,17 @@ class WholeBodyController:
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, self.q, self.v)
         pin.updateFramePlacements(m, d)
-        self.M = d.M  # full and symmetric in Pinocchio 4 (checked once at construction)
-        self.nle = d.nle
-        self.com = d.com[0]
-        self.vcom = d.vcom[0]
-        self.Ag = d.Ag
-        self.dAg_v = d.dAg.dot(self.v)
+        self.dAg_v = self._dAg.dot(self.v)
         self.hg = self.Ag.dot(self.v)
-        # the torso is the free flyer's own frame: in LOCAL_WORLD_ALIGNED its Jacobian is [R 0; 0 R] on the
-        # base columns, its drift zero, its velocity the world-frame base twist (no Pinocchio call needed)
-        Jb = self.J_base
-        Jb[0:3, 0:3] = base_rot
-        Jb[3:6, 3:6] = base_rot
-        self.vel_base[0:3] = base_linvel_world
-        self.vel_base[3:6] = base_angvel_world
         self.base_rot_fk = base_rot
         for side, fid in self.ankle_ids.items():
             J6 = pin.getFrameJacobian(m, d, fid, LWA)
             drift6 = pin.getFrameClassicalAcceleration(m, d, fid, LWA).vector
             vel6 = pin.getFrameVelocity(m, d, fid, LWA).vector
-            placement = d.oMf[fid]
-            R = placement.rotation
             self.J_ankle[side], self.drift_ankle[side], self.vel_ankle[side] = J6, drift6, vel6
-            self.pos_ankle[side], self.rot_ankle[side] = placement.translation, R
             # the foot's toe and heel from its ankle frame (one Jacobian per foot, not one per point)
-            K.foot_points(self.Jc, self.drift_c, self._foot_rows[side], J6, drift6, vel6, R, self._foot_offsets[side])
+            K.foot_points(self.Jc, self.drift_c, self._foot_rows[side], J6, drift6, vel6, self.rot_ankle[side],
+                          self._foot_offsets[side])
 
     def frame_jacobian(self, fid: int) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, fid, LWA)
