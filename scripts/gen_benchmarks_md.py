@@ -46,6 +46,16 @@ def _f(x, nd=0) -> str:
     return "n/a" if x is None else f"{x:.{nd}f}"
 
 
+def _machine(ref) -> list[str]:
+    """The fixed reference workload timed before and after the bench (bruce_experiments.machine)."""
+    if not ref:
+        return []
+    b, a = ref["before"], ref["after"]
+    return ["", f"The machine's speed beside it (a fixed reference workload, bruce_experiments.machine): p50 / p99 "
+            f"{b['p50']:.0f} / {b['p99']:.0f} us before, {a['p50']:.0f} / {a['p99']:.0f} us after (about 23 / 50-75 "
+            "when this virtual machine runs fast)."]
+
+
 def wbc(d, meta) -> list[str]:
     t = d["targets"]["wbc_tick_p99_us_fastest_backend"]
     out = ["## Whole-body controller tick (in-process)", "", _src(meta), "",
@@ -54,13 +64,13 @@ def wbc(d, meta) -> list[str]:
            f"| backend | tick p50 / p99 / max [us] (target p99 < {t:.0f}) | walking speed [m/s] | "
            "swing tracking p50 / p99 [mm] | QP failures |", "|---|---|---|---|---|"]
     for name, r in d.items():
-        if name == "targets":
+        if name in ("targets", "machine_reference_us"):
             continue
         tk, sw = r["wbc_tick_us"], r["swing_tracking_err_m"]
         out.append(f"| {name} | {tk['p50']:.0f} / {tk['p99']:.0f} / {tk['max']:.0f} ({_ok(tk['p99'], t)}) | "
                    f"{r['forward_velocity_mps']:.3f}{' FELL' if r['fell'] else ''} | "
                    f"{sw['p50'] * 1e3:.1f} / {sw['p99'] * 1e3:.1f} | {r['qp_failures']} |")
-    return out
+    return out + _machine(d.get("machine_reference_us"))
 
 
 def estimator(d, meta) -> list[str]:
@@ -76,7 +86,8 @@ def estimator(d, meta) -> list[str]:
             f"| node update with the CDR read, sim at {n['input_rate_hz']:.0f} Hz | real time | "
             f"{n['update_us_p50']:.0f} | {n['update_us_p99']:.0f} | p99 < {t:.0f} ({_ok(n['update_us_p99'], t)}) |",
             "", f"The node made {n['estimates_per_sim_second']:.0f} estimates per simulated second at "
-            f"{n['input_rate_hz']:.0f} Hz input (the sim and the estimator sharing the two cores)."]
+            f"{n['input_rate_hz']:.0f} Hz input (the sim and the estimator sharing the two cores).",
+            *_machine(c.get("machine_reference_us"))]
 
 
 def planner(d, meta) -> list[str]:
@@ -96,7 +107,7 @@ def planner(d, meta) -> list[str]:
                 "| preview | forward | backward | left | right |", "|---|---|---|---|---|"]
         for name, r in rec.items():
             out.append(f"| {name} | {r['forward']:.2f} | {r['backward']:.2f} | {r['left']:.2f} | {r['right']:.2f} |")
-    return out
+    return out + _machine(d.get("machine_reference_us"))
 
 
 def sim(d, meta) -> list[str]:

@@ -119,3 +119,15 @@ def test_a_stream_is_stale_at_two_checks_in_a_row_so_a_stall_of_the_process_is_n
     assert w.stale(timeout + 2 * period)  # ... and at the next: stale, one check period after the timeout
     assert w.stale(timeout + 3 * period)  # and stays so until a sample comes
     assert not w.stale(0.0)
+
+
+def test_the_machine_reference_times_the_workload_before_and_after_the_benchmark():
+    from bruce_experiments import machine
+
+    calls = []
+    out, ref = machine.timed(lambda x: calls.append(x) or x * 2, 21)
+    assert (out, calls) == (42, [21])
+    for r in (ref["before"], ref["after"]):
+        assert r["n"] == machine.REFERENCE_CALLS
+        assert 0.0 < r["p50"] <= r["p99"] <= r["max"]
+    assert "before" in machine.summary(ref) and "after" in machine.summary(ref)

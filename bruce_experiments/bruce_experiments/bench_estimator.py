@@ -15,6 +15,7 @@ from bruce_bringup.hold_node import hold_command
 from bruce_bringup.launcher import Launcher, node_spec
 from bruce_common.params import load_node_params
 
+from . import machine
 from .bench_sim import percentiles
 
 TARGET_P99_US = 100.0  # issue 14: the estimator update, the message conversion included
@@ -138,7 +139,7 @@ def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dic
 def run(out: Path, seconds: float = 10.0, params_dir=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     print(f"[bench estimator] core update time on {seconds:.0f} s of recorded sim samples ...", flush=True)
-    core = bench_core(seconds, params_dir)
+    core, core["machine_reference_us"] = machine.timed(bench_core, seconds, params_dir)
     print(f"[bench estimator] node on the real-time sim (control-rate input), {seconds:.0f} s ...", flush=True)
     node = bench_node(seconds, params_dir)
     res = {"core": core, "node": node}
@@ -148,5 +149,6 @@ def run(out: Path, seconds: float = 10.0, params_dir=None) -> dict:
           f"with the message read p50 {wm['p50']:.0f} / p99 {wm['p99']:.0f} us (in-process); node update with the "
           f"message read p50 {node['update_us_p50']:.0f} / p99 {node['update_us_p99']:.0f} us (real time); "
           f"target p99 < {TARGET_P99_US:.0f}; {node['estimates_per_sim_second']:.0f} estimates per sim second at "
-          f"{node['input_rate_hz']:.0f} Hz input -> {out / 'estimator.json'}")
+          f"{node['input_rate_hz']:.0f} Hz input; in-process {machine.summary(core['machine_reference_us'])} "
+          f"-> {out / 'estimator.json'}")
     return res

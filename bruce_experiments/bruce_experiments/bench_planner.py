@@ -10,6 +10,7 @@ import numpy as np
 
 from bruce_common.params import load_node_params
 
+from . import machine
 from .bench_sim import percentiles
 
 DIRECTIONS = {"forward": (1, 0), "backward": (-1, 0), "left": (0, 1), "right": (0, -1)}
@@ -68,9 +69,11 @@ def push_table(params_dir=None, com_height: float = 0.33) -> dict:
 def run(out: Path, seconds: float = 5.0, params_dir=None, with_push_table: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     res = {"backends": {}}
+    before = machine.reference_us()
     for solver in ("daqp", "osqp"):
         print(f"[bench planner] {solver}: closed-loop LIPM, {seconds:.0f} s at 500 Hz ...", flush=True)
         res["backends"][solver] = bench_ticks(solver, seconds, params_dir)
+    res["machine_reference_us"] = {"before": before, "after": machine.reference_us()}
     res["targets"] = {"planner_tick_p99_us_fastest_backend": 100.0}
     if with_push_table:
         res["lipm_push_recovery_N_s"] = push_table(params_dir)
@@ -79,6 +82,6 @@ def run(out: Path, seconds: float = 5.0, params_dir=None, with_push_table: bool 
     print(f"bench planner: tick p50/p99 daqp {d['planner_tick_us']['p50']:.0f}/{d['planner_tick_us']['p99']:.0f} us "
           f"(QP {d['qp_solve_us']['p50']:.0f}/{d['qp_solve_us']['p99']:.0f}), osqp "
           f"{o['planner_tick_us']['p50']:.0f}/{o['planner_tick_us']['p99']:.0f} us "
-          f"(QP {o['qp_solve_us']['p50']:.0f}/{o['qp_solve_us']['p99']:.0f}); target p99 < 100 us "
-          f"-> {out / 'planner.json'}")
+          f"(QP {o['qp_solve_us']['p50']:.0f}/{o['qp_solve_us']['p99']:.0f}); target p99 < 100 us; "
+          f"{machine.summary(res['machine_reference_us'])} -> {out / 'planner.json'}")
     return res

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import machine
 from .bench_sim import percentiles
 from .inproc import InprocRunner
 
@@ -36,14 +37,16 @@ def walk(wbc_overrides: dict, seconds: float, params_dir=None) -> dict:
 def run(out: Path, seconds: float = 4.0, params_dir=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     res = {}
+    before = machine.reference_us()
     for name, over in CASES.items():
         print(f"[bench wbc] {name}: walking at 0.2 m/s for {seconds:.0f} s in-process ...", flush=True)
         res[name] = walk(over, seconds, params_dir)
+    res["machine_reference_us"] = {"before": before, "after": machine.reference_us()}
     res["targets"] = {"wbc_tick_p99_us_fastest_backend": 400.0}
     (out / "wbc.json").write_text(json.dumps(res, indent=2))
     d, o = res["daqp"]["wbc_tick_us"], res["osqp_eps_1e-4"]["wbc_tick_us"]
     print(f"bench wbc: tick p50/p99 daqp {d['p50']:.0f}/{d['p99']:.0f} us, osqp {o['p50']:.0f}/{o['p99']:.0f} us "
           f"(target p99 < 400 us); walking v = " + ", ".join(f"{k} {v['forward_velocity_mps']:.3f}" for k, v in
-                                                            res.items() if k != "targets")
-          + f" m/s -> {out / 'wbc.json'}")
+                                                            res.items() if k in CASES)
+          + f" m/s; {machine.summary(res['machine_reference_us'])} -> {out / 'wbc.json'}")
     return res
