@@ -75,9 +75,12 @@ class DaqpBackend(QPBackend):
             self.model.update(f=f, A=A, bupper=hi, blower=lo, **kw)
         x, _fval, flag, info = self.model.solve()
         dt = (time.perf_counter() - t0) * 1e6
-        lam = np.asarray(info.get("lam", np.zeros(self.m))) if isinstance(info, dict) else None
-        return QPResult(np.array(x), SOLVED if flag in (1, 2) else int(flag) or -1, dt,
-                        int(info.get("iterations", 0)) if isinstance(info, dict) else 0, lam)
+        lam, iterations = None, 0
+        if isinstance(info, dict):
+            lam = info.get("lam")
+            lam = np.asarray(lam) if lam is not None else np.zeros(self.m)
+            iterations = int(info.get("iterations", 0))
+        return QPResult(np.array(x), SOLVED if flag in (1, 2) else int(flag) or -1, dt, iterations, lam)
 
 
 class OsqpBackend(QPBackend):
