@@ -319,7 +319,7 @@ class Controller:
             return ActuatorCommand(cmd.mode, cmd.q_ref, cmd.dq_ref, cmd.tau_ff, cmd.kp, cmd.kd, stamp=t)
         if mode in (modes.STANDING, modes.WALKING):
             q_ref = np.array(s.q, dtype=float)
-            tau = np.clip(self.last_tau, -desc.TORQUE_LIMIT, desc.TORQUE_LIMIT)
+            tau = self.last_tau.clip(-desc.TORQUE_LIMIT, desc.TORQUE_LIMIT)  # (np.clip's wrapper costs 1 us more)
             if mode == modes.WALKING and self.swing_cmd is not None:
                 side, q_leg, dq_leg = self.swing_cmd
                 leg = LEGS[side]

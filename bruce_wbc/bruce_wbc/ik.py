@@ -36,6 +36,9 @@ class LegIK:
         self._previous: dict = {}
         self._last_side = None
         self._qk = np.zeros(model.nq)
+        # the ankle placements: views of this data's frames, which updateFramePlacement fills in place
+        self._rot = {s: self.data.oMf[fid].rotation for s, fid in ankle_ids.items()}
+        self._pos = {s: self.data.oMf[fid].translation for s, fid in ankle_ids.items()}
 
     def heading_target(self, yaw: float) -> np.ndarray:
         """The ankle rotation of a level foot facing the heading ``yaw``."""
@@ -53,12 +56,12 @@ class LegIK:
             qk[qi] = previous
         self._last_side = side
         lower, upper = self._limits[side]
+        rot, pos = self._rot[side], self._pos[side]
         for _ in range(self.iterations):
             # one pass along the chain: the Jacobian call runs its forward kinematics
             J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
-            placement = pin.updateFramePlacement(m, d, fid)
-            qk[qi] = K.leg_ik_step(J, col, placement.rotation, placement.translation, p_ref, target_rot, yaw,
-                                   self.damping, qk[qi], lower, upper)
+            pin.updateFramePlacement(m, d, fid)  # into rot, pos
+            qk[qi] = K.leg_ik_step(J, col, rot, pos, p_ref, target_rot, yaw, self.damping, qk[qi], lower, upper)
         q_leg = qk[qi].copy()
         self._previous[side] = q_leg
         # velocity reference: the leg joints' share of the ankle velocity

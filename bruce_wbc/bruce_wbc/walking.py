@@ -61,10 +61,10 @@ class WalkingReference:
         if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
             self.phase_start = plan.phase_start
             self.swing.start(plan.phase_start, ankles[swing])
-        foothold = np.asarray(plan.footholds[0], dtype=float)
-        c, s = math.cos(heading), math.sin(heading)
+        foothold = plan.footholds[0]
         # the foothold is the pivot: the sole centre lands foothold_cop_offset ahead of it
-        target_xy = foothold[0:2] + (self.sole_to_ankle + self.p.foothold_cop_offset) * np.array([c, s])
+        k = self.sole_to_ankle + self.p.foothold_cop_offset
+        target_xy = (float(foothold[0]) + k * math.cos(heading), float(foothold[1]) + k * math.sin(heading))
         self.swing.update_plan(t, target_xy, plan.phase_start + plan.duration, float(ankles[stance][2]))
         if contact is not None and contact.get(swing):
             self.swing.touch(t, float(ankles[swing][2]))  # past T*: the late descent stops where it touched
