@@ -46,14 +46,15 @@ def _f(x, nd=0) -> str:
     return "n/a" if x is None else f"{x:.{nd}f}"
 
 
-def _machine(ref) -> list[str]:
-    """The fixed reference workload timed before and after the bench (bruce_experiments.machine)."""
-    if not ref:
-        return []
-    b, a = ref["before"], ref["after"]
-    return ["", f"The machine's speed beside it (a fixed reference workload, bruce_experiments.machine): p50 / p99 "
-            f"{b['p50']:.0f} / {b['p99']:.0f} us before, {a['p50']:.0f} / {a['p99']:.0f} us after (about 23 / 50-75 "
-            "when this virtual machine runs fast)."]
+def _ref(r: dict) -> str:
+    """The fixed reference workload timed during a measurement (bruce_experiments.machine), p50 / p99 [us]."""
+    m = r.get("machine_reference_us")
+    return f"{m['p50']:.0f} / {m['p99']:.0f}" if m else "n/a"
+
+
+MACHINE_NOTE = ("Machine reference: a fixed workload of small numpy products timed between the ticks "
+                "(bruce_experiments.machine), p50 / p99 [us]; about 23 / 50-75 when this virtual machine runs fast, "
+                "and the figures beside it scale with it.")
 
 
 def wbc(d, meta) -> list[str]:
@@ -62,44 +63,44 @@ def wbc(d, meta) -> list[str]:
            "Walking at 0.2 m/s in-process; the tick is the controller's whole `tick()`: model update, task "
            "assembly, QP, swing trajectory, swing-leg IK, command.", "",
            f"| backend | tick p50 / p99 / max [us] (target p99 < {t:.0f}) | walking speed [m/s] | "
-           "swing tracking p50 / p99 [mm] | QP failures |", "|---|---|---|---|---|"]
+           "swing tracking p50 / p99 [mm] | QP failures | machine reference [us] |", "|---|---|---|---|---|---|"]
     for name, r in d.items():
-        if name in ("targets", "machine_reference_us"):
+        if name == "targets":
             continue
         tk, sw = r["wbc_tick_us"], r["swing_tracking_err_m"]
         out.append(f"| {name} | {tk['p50']:.0f} / {tk['p99']:.0f} / {tk['max']:.0f} ({_ok(tk['p99'], t)}) | "
                    f"{r['forward_velocity_mps']:.3f}{' FELL' if r['fell'] else ''} | "
-                   f"{sw['p50'] * 1e3:.1f} / {sw['p99'] * 1e3:.1f} | {r['qp_failures']} |")
-    return out + _machine(d.get("machine_reference_us"))
+                   f"{sw['p50'] * 1e3:.1f} / {sw['p99'] * 1e3:.1f} | {r['qp_failures']} | {_ref(r)} |")
+    return out + ["", MACHINE_NOTE]
 
 
 def estimator(d, meta) -> list[str]:
     c, n = d["core"], d["node"]
     t = c.get("target_p99_us", 100.0)
     return ["## Estimator update", "", _src(meta), "",
-            "| measure | mode | p50 [us] | p99 [us] | target |", "|---|---|---|---|---|",
+            "| measure | mode | p50 [us] | p99 [us] | target | machine reference [us] |", "|---|---|---|---|---|---|",
             f"| core update, {c['samples']} recorded sim samples | in-process | {c['update_us']['p50']:.0f} | "
-            f"{c['update_us']['p99']:.0f} | p99 < {t:.0f} ({_ok(c['update_us']['p99'], t)}) |",
+            f"{c['update_us']['p99']:.0f} | p99 < {t:.0f} ({_ok(c['update_us']['p99'], t)}) | {_ref(c)} |",
             *([f"| core update with the CDR read (the node's path, no executor) | in-process | "
-               f"{w['p50']:.0f} | {w['p99']:.0f} | p99 < {t:.0f} ({_ok(w['p99'], t)}) |"]
+               f"{w['p50']:.0f} | {w['p99']:.0f} | p99 < {t:.0f} ({_ok(w['p99'], t)}) | "
+               f"{_ref(c['with_message_read'])} |"]
               if (w := c.get("with_message_read", {}).get("update_us")) else []),
             f"| node update with the CDR read, sim at {n['input_rate_hz']:.0f} Hz | real time | "
-            f"{n['update_us_p50']:.0f} | {n['update_us_p99']:.0f} | p99 < {t:.0f} ({_ok(n['update_us_p99'], t)}) |",
+            f"{n['update_us_p50']:.0f} | {n['update_us_p99']:.0f} | p99 < {t:.0f} ({_ok(n['update_us_p99'], t)}) | - |",
             "", f"The node made {n['estimates_per_sim_second']:.0f} estimates per simulated second at "
-            f"{n['input_rate_hz']:.0f} Hz input (the sim and the estimator sharing the two cores).",
-            *_machine(c.get("machine_reference_us"))]
+            f"{n['input_rate_hz']:.0f} Hz input (the sim and the estimator sharing the two cores).", "", MACHINE_NOTE]
 
 
 def planner(d, meta) -> list[str]:
     t = d["targets"]["planner_tick_p99_us_fastest_backend"]
     out = ["## Footstep planner tick (in-process)", "", _src(meta), "",
            "Closed-loop LIPM at 0.3 m/s with the paper's four pushes, replanning every 2 ms.", "",
-           f"| backend | planner tick p50 / p99 [us] (target p99 < {t:.0f}) | QP solve p50 / p99 [us] | QP failures |",
-           "|---|---|---|---|"]
+           f"| backend | planner tick p50 / p99 [us] (target p99 < {t:.0f}) | QP solve p50 / p99 [us] | QP failures | "
+           "machine reference [us] |", "|---|---|---|---|---|"]
     for name, r in d["backends"].items():
         pt, qp = r["planner_tick_us"], r["qp_solve_us"]
         out.append(f"| {name} | {pt['p50']:.0f} / {pt['p99']:.0f} ({_ok(pt['p99'], t)}) | {qp['p50']:.0f} / "
-                   f"{qp['p99']:.0f} | {r['qp_failures']} |")
+                   f"{qp['p99']:.0f} | {r['qp_failures']} | {_ref(r)} |")
     rec = d.get("lipm_push_recovery_N_s", {})
     if rec:
         out += ["", "Largest 0.1 s push the LIPM walker recovers with this planner [N s] (the step-timing "
@@ -107,7 +108,7 @@ def planner(d, meta) -> list[str]:
                 "| preview | forward | backward | left | right |", "|---|---|---|---|---|"]
         for name, r in rec.items():
             out.append(f"| {name} | {r['forward']:.2f} | {r['backward']:.2f} | {r['left']:.2f} | {r['right']:.2f} |")
-    return out + _machine(d.get("machine_reference_us"))
+    return out + ["", MACHINE_NOTE]
 
 
 def sim(d, meta) -> list[str]:

@@ -121,13 +121,13 @@ def test_a_stream_is_stale_at_two_checks_in_a_row_so_a_stall_of_the_process_is_n
     assert not w.stale(0.0)
 
 
-def test_the_machine_reference_times_the_workload_before_and_after_the_benchmark():
+def test_the_machine_reference_times_every_nth_tick():
     from bruce_experiments import machine
 
-    calls = []
-    out, ref = machine.timed(lambda x: calls.append(x) or x * 2, 21)
-    assert (out, calls) == (42, [21])
-    for r in (ref["before"], ref["after"]):
-        assert r["n"] == machine.REFERENCE_CALLS
-        assert 0.0 < r["p50"] <= r["p99"] <= r["max"]
-    assert "before" in machine.summary(ref) and "after" in machine.summary(ref)
+    ref = machine.Reference(every=3)
+    for _ in range(30):
+        ref.tick()
+    r = ref.result()
+    assert r["n"] == 10
+    assert 0.0 < r["p50"] <= r["p99"] <= r["max"]
+    assert "during the run" in machine.summary(r)

@@ -41,12 +41,14 @@ def bench_core(seconds: float, params_dir=None) -> dict:
         samples.append(EstimatorSample(s.time, s.q, s.dq, s.gyro, s.accel, s.contacts))
     us = np.empty(len(samples))
     clock = time.perf_counter
+    ref = machine.Reference()
     for i, s in enumerate(samples):
         t0 = clock()
         est.update(s)
         us[i] = (clock() - t0) * 1e6
+        ref.tick()
     return {"samples": len(samples), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US,
-            "with_message_read": _core_with_message_read(samples, params_dir)}
+            "machine_reference_us": ref.result(), "with_message_read": _core_with_message_read(samples, params_dir)}
 
 
 def _core_with_message_read(samples, params_dir=None) -> dict:
@@ -83,6 +85,7 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
     index = None
     us = np.empty(len(wire))
     clock = time.perf_counter
+    ref = machine.Reference()
     for i, (imu_b, c_b, js_b) in enumerate(wire):
         t0 = clock()
         _s, _n, gyro, accel = cdr.read_imu(imu_b)
@@ -93,7 +96,9 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
         q, dq = np.asarray(pos, dtype=float)[index], np.asarray(vel, dtype=float)[index]
         est.update(EstimatorSample(sec + nsec * 1e-9, q, dq, gyro, accel, contacts))
         us[i] = (clock() - t0) * 1e6
-    return {"samples": len(wire), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US}
+        ref.tick()
+    return {"samples": len(wire), "update_us": percentiles(us), "target_p99_us": TARGET_P99_US,
+            "machine_reference_us": ref.result()}
 
 
 def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dict:
@@ -139,16 +144,15 @@ def bench_node(wall_seconds: float, params_dir=None, domain_id: int = 78) -> dic
 def run(out: Path, seconds: float = 10.0, params_dir=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     print(f"[bench estimator] core update time on {seconds:.0f} s of recorded sim samples ...", flush=True)
-    core, core["machine_reference_us"] = machine.timed(bench_core, seconds, params_dir)
+    core = bench_core(seconds, params_dir)
     print(f"[bench estimator] node on the real-time sim (control-rate input), {seconds:.0f} s ...", flush=True)
     node = bench_node(seconds, params_dir)
     res = {"core": core, "node": node}
     (out / "estimator.json").write_text(json.dumps(res, indent=2))
-    wm = core["with_message_read"]["update_us"]
+    wm, wm_ref = core["with_message_read"]["update_us"], core["with_message_read"]["machine_reference_us"]
     print(f"bench estimator: core update p50 {core['update_us']['p50']:.0f} / p99 {core['update_us']['p99']:.0f} us, "
           f"with the message read p50 {wm['p50']:.0f} / p99 {wm['p99']:.0f} us (in-process); node update with the "
           f"message read p50 {node['update_us_p50']:.0f} / p99 {node['update_us_p99']:.0f} us (real time); "
           f"target p99 < {TARGET_P99_US:.0f}; {node['estimates_per_sim_second']:.0f} estimates per sim second at "
-          f"{node['input_rate_hz']:.0f} Hz input; in-process {machine.summary(core['machine_reference_us'])} "
-          f"-> {out / 'estimator.json'}")
+          f"{node['input_rate_hz']:.0f} Hz input; with the read, {machine.summary(wm_ref)} -> {out / 'estimator.json'}")
     return res

@@ -31,6 +31,7 @@ def bench_ticks(solver: str, seconds: float, params_dir=None) -> dict:
     walker.start_on_nominal((0.3, 0.0, 0.0))
     tick_us, qp_us = [], []
     clock = time.perf_counter
+    ref = machine.Reference()
     pushes = {1.0: (0.3, 0.0), 2.5: (0.0, 0.25), 4.0: (-0.3, 0.0), 5.5: (0.0, -0.25)}  # m/s velocity kicks
     while walker.t < seconds:
         kick = None
@@ -42,11 +43,13 @@ def bench_ticks(solver: str, seconds: float, params_dir=None) -> dict:
         walker.step(kick)
         tick_us.append((clock() - t0) * 1e6)
         qp_us.append(walker.planner.last_qp_us)
+        ref.tick()
         if not walker.viable():
             break
     return {"solver": solver, "lipm_fell": not walker.viable(), "sim_seconds": walker.t,
             "planner_tick_us": percentiles(tick_us), "qp_solve_us": percentiles(qp_us),
-            "qp_failures": walker.planner.qp_failures, "steps": walker.planner.step_count}
+            "qp_failures": walker.planner.qp_failures, "steps": walker.planner.step_count,
+            "machine_reference_us": ref.result()}
 
 
 def push_table(params_dir=None, com_height: float = 0.33) -> dict:
@@ -69,11 +72,9 @@ def push_table(params_dir=None, com_height: float = 0.33) -> dict:
 def run(out: Path, seconds: float = 5.0, params_dir=None, with_push_table: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     res = {"backends": {}}
-    before = machine.reference_us()
     for solver in ("daqp", "osqp"):
         print(f"[bench planner] {solver}: closed-loop LIPM, {seconds:.0f} s at 500 Hz ...", flush=True)
         res["backends"][solver] = bench_ticks(solver, seconds, params_dir)
-    res["machine_reference_us"] = {"before": before, "after": machine.reference_us()}
     res["targets"] = {"planner_tick_p99_us_fastest_backend": 100.0}
     if with_push_table:
         res["lipm_push_recovery_N_s"] = push_table(params_dir)
@@ -83,5 +84,5 @@ def run(out: Path, seconds: float = 5.0, params_dir=None, with_push_table: bool 
           f"(QP {d['qp_solve_us']['p50']:.0f}/{d['qp_solve_us']['p99']:.0f}), osqp "
           f"{o['planner_tick_us']['p50']:.0f}/{o['planner_tick_us']['p99']:.0f} us "
           f"(QP {o['qp_solve_us']['p50']:.0f}/{o['qp_solve_us']['p99']:.0f}); target p99 < 100 us; "
-          f"{machine.summary(res['machine_reference_us'])} -> {out / 'planner.json'}")
+          f"daqp's {machine.summary(d['machine_reference_us'])} -> {out / 'planner.json'}")
     return res

@@ -23,7 +23,11 @@ def walk(wbc_overrides: dict, seconds: float, params_dir=None) -> dict:
     runner.set_command(0.2, 0.0, 0.0)
     runner.start_walking()
     t0 = time.perf_counter()
-    log = runner.run_until(1.0 + seconds)
+    ref = machine.Reference()
+    while runner.sim.time < 1.0 + seconds and not runner.log.fell:
+        runner.tick()
+        ref.tick()
+    log = runner.log
     t, com = np.array(log.t), np.array(log.com)
     i0 = np.searchsorted(t, 2.5)
     v = (com[-1, 0] - com[i0, 0]) / max(t[-1] - t[i0], 1e-9)
@@ -31,22 +35,21 @@ def walk(wbc_overrides: dict, seconds: float, params_dir=None) -> dict:
     return {"wbc_tick_us": percentiles(walking_us), "fell": log.fell, "steps": runner.planner.step_count,
             "forward_velocity_mps": float(v), "max_tilt_deg": float(max(log.tilt)),
             "swing_tracking_err_m": percentiles(log.swing_err) if log.swing_err else None,
-            "qp_failures": int(sum(s != 1 for s in log.qp_status)), "wall_s": time.perf_counter() - t0}
+            "qp_failures": int(sum(s != 1 for s in log.qp_status)), "wall_s": time.perf_counter() - t0,
+            "machine_reference_us": ref.result()}
 
 
 def run(out: Path, seconds: float = 4.0, params_dir=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     res = {}
-    before = machine.reference_us()
     for name, over in CASES.items():
         print(f"[bench wbc] {name}: walking at 0.2 m/s for {seconds:.0f} s in-process ...", flush=True)
         res[name] = walk(over, seconds, params_dir)
-    res["machine_reference_us"] = {"before": before, "after": machine.reference_us()}
     res["targets"] = {"wbc_tick_p99_us_fastest_backend": 400.0}
     (out / "wbc.json").write_text(json.dumps(res, indent=2))
     d, o = res["daqp"]["wbc_tick_us"], res["osqp_eps_1e-4"]["wbc_tick_us"]
     print(f"bench wbc: tick p50/p99 daqp {d['p50']:.0f}/{d['p99']:.0f} us, osqp {o['p50']:.0f}/{o['p99']:.0f} us "
           f"(target p99 < 400 us); walking v = " + ", ".join(f"{k} {v['forward_velocity_mps']:.3f}" for k, v in
                                                             res.items() if k in CASES)
-          + f" m/s; {machine.summary(res['machine_reference_us'])} -> {out / 'wbc.json'}")
+          + f" m/s; daqp's {machine.summary(res['daqp']['machine_reference_us'])} -> {out / 'wbc.json'}")
     return res

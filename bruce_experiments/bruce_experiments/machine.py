@@ -1,11 +1,12 @@
-"""The machine's own speed, timed beside a compute benchmark.
+"""The machine's own speed, timed during a compute benchmark.
 
-This machine is a virtual one: the same code runs up to twice as slow from one minute to the next (measured
-in session 12: a WBC tick p50 of 180 us in one run, 340 us in another, nothing else running), and a fixed
-piece of small numpy work has a p99 about 2.5 times its p50. A tick time alone therefore does not say
-whether the code or the machine changed. The compute benchmarks time this fixed reference workload - small
-numpy products and Python arithmetic, the kind of work a control tick does - right before and right after
-their own loops, and report it beside their figures.
+This machine is a virtual one: the same code runs up to twice as slow from one run to the next, and within a
+run from one second to the next (measured in session 12: a WBC tick p50 of 160-170 us in two runs, 285 us in
+the run between them, nothing else running; a fixed workload timed right before and right after that run
+showed nothing). A tick time alone therefore does not say whether the code or the machine changed. The
+compute benchmarks time a fixed reference workload - small numpy products and Python arithmetic, the kind
+of work a control tick does - between their own ticks (one call every ``REFERENCE_EVERY`` ticks) and report
+its percentiles beside their figures.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from .bench_sim import percentiles
 
-REFERENCE_CALLS = 2000
+REFERENCE_EVERY = 5  # ticks between two reference calls
 _PRODUCTS = 20  # 3x3 matrix-vector products and norms per call: p50 23 / p99 47-75 us here when the machine runs fast
 WARM_UP_CALLS = 200  # discarded: a process's first calls run slower (measured: p50 38 us, then 23)
 _A = np.array([[0.5, 0.1, 0.0], [0.0, 0.5, 0.1], [0.1, 0.0, 0.5]])
@@ -32,26 +33,29 @@ def _workload() -> float:
     return s
 
 
-def reference_us(calls: int = REFERENCE_CALLS) -> dict:
-    """p50 / p99 / max of the fixed reference workload [us]."""
-    clock = time.perf_counter
-    for _ in range(WARM_UP_CALLS):
-        _workload()
-    us = np.empty(calls)
-    for i in range(calls):
-        t0 = clock()
-        _workload()
-        us[i] = (clock() - t0) * 1e6
-    return percentiles(us)
+class Reference:
+    """Times the reference workload every ``every`` calls of ``tick()`` (the benchmark calls it after each of
+    its own ticks, outside their timing)."""
 
+    def __init__(self, every: int = REFERENCE_EVERY):
+        self.every = every
+        self._n = 0
+        self._us: list[float] = []
+        for _ in range(WARM_UP_CALLS):
+            _workload()
 
-def timed(fn, *args, **kw):
-    """fn's result and the reference workload's times right before and right after it."""
-    before = reference_us()
-    out = fn(*args, **kw)
-    return out, {"before": before, "after": reference_us()}
+    def tick(self) -> None:
+        self._n += 1
+        if self._n % self.every:
+            return
+        t0 = time.perf_counter()
+        _workload()
+        self._us.append((time.perf_counter() - t0) * 1e6)
+
+    def result(self) -> dict:
+        """p50 / p99 / max / n of the reference calls [us]."""
+        return percentiles(self._us if self._us else [math.nan])
 
 
 def summary(ref: dict) -> str:
-    b, a = ref["before"], ref["after"]
-    return f"machine reference p50/p99 {b['p50']:.0f}/{b['p99']:.0f} before, {a['p50']:.0f}/{a['p99']:.0f} us after"
+    return f"machine reference p50/p99 {ref['p50']:.0f}/{ref['p99']:.0f} us during the run"
