@@ -128,3 +128,34 @@ def test_the_sim_profile_pairs_a_joint_state_with_the_imu_and_switches_of_its_st
         est.node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_a_joint_state_without_a_value_per_joint_is_rejected_and_counted(ros_domain):
+    """The names complete but five positions: refused (it raised IndexError in the callback, which ends the node),
+    counted and reported; the next good sample is estimated."""
+    import rclpy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu, JointState
+
+    from bruce_description import model as desc
+    from bruce_estimator.node import EstimatorNode
+    from bruce_msgs.msg import FootContacts
+
+    rclpy.init()
+    est = EstimatorNode()
+    try:
+        n = desc.N_JOINTS
+        for k, positions in enumerate(([0.0] * 5, list(desc.default_model().stand_joint_positions))):
+            imu, fc = Imu(), FootContacts(left_toe=True, left_heel=True, right_toe=True, right_heel=True)
+            imu.linear_acceleration.z = 9.81
+            js = JointState(name=list(desc.JOINT_NAMES), position=positions, velocity=[0.0] * n)
+            for m in (imu, fc, js):
+                m.header.stamp.sec = k + 1
+            est._on_imu_raw(serialize_message(imu))
+            est._on_contacts_raw(serialize_message(fc))
+            est._on_joints_raw(serialize_message(js))
+            assert est.rejected_joint_states == 1
+        assert est.core.last_input_time == 2.0  # the good sample reached the estimator
+    finally:
+        est.node.destroy_node()
+        rclpy.shutdown()

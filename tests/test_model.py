@@ -120,3 +120,21 @@ def test_stand_keyframe_puts_soles_on_ground_and_com_over_the_feet(robot):
         assert abs(abs(ankle_in_base[1]) - 0.0759) < 1e-3
         assert ankle_in_base[2] == pytest.approx(-0.40, abs=1e-9)
     assert math.isclose(robot.stand_qpos[2], 0.4245, abs_tol=1e-9)
+
+
+def test_joint_order_takes_a_messages_joints_in_the_models_order_and_refuses_what_lacks_one():
+    from bruce_description.joint_order import JointOrder, JointOrderError
+
+    order = JointOrder()
+    names = ["extra"] + list(reversed(desc.JOINT_NAMES))  # another order, and a joint the robot does not have
+    pos = np.arange(len(names), dtype=float)
+    (q,) = order.take(names, pos)
+    assert [names[int(i)] for i in q] == list(desc.JOINT_NAMES)
+    (q2,) = order.take(list(names), pos)  # an equal list, not the same object: the same order
+    np.testing.assert_array_equal(q2, q)
+    with pytest.raises(JointOrderError, match="values for"):  # positions without a value per name
+        order.take(names, pos, pos[:5])
+    with pytest.raises(JointOrderError, match=desc.JOINT_NAMES[3]):
+        order.take([n for n in names if n != desc.JOINT_NAMES[3]], pos[:-1])
+    (q3,) = order.take(names, pos)  # the complete names again: taken again
+    np.testing.assert_array_equal(q3, q)

@@ -27,6 +27,7 @@ from bruce_common.timing import (
     StaleWatch,
 )
 from bruce_description import model as desc
+from bruce_description.joint_order import JointOrder, JointOrderError
 from bruce_description.state import stamp_seconds, state_to_msg
 
 from .config import ESTIMATOR_PARAMS, NODE_NAME
@@ -96,8 +97,8 @@ class EstimatorNode:
         self.odom = Odometry()
         self.odom.header.frame_id = "odom"
         self.odom.child_frame_id = "base_link"
-        self._index = None
-        self._names = None
+        self._order = JointOrder()  # the message's joints in the model's order
+        self.rejected_joint_states = 0  # without the robot's joints, or with arrays of another length
         self.DiagnosticArray = DiagnosticArray
         self.trace = None  # a container's EventTrace (trace_file): the raw callbacks' arrival times
         self.on_estimate = None  # a container's in-process consumer: called with each estimate, first
@@ -183,17 +184,11 @@ class EstimatorNode:
     def _estimate(self, stamp, names, position, velocity, t0: float) -> None:
         if not (self.have_imu and self.have_contacts):
             return
-        if names is not self._names:
-            try:
-                self._index = np.array([list(names).index(j) for j in desc.JOINT_NAMES])
-            except ValueError:
-                self.log.warning("joint_states without the robot's joints: ignored", throttle_duration_sec=1.0)
-                return
-            self._names = names
-        q = np.asarray(position, dtype=float)[self._index]
-        dq = np.asarray(velocity, dtype=float)[self._index]
-        if q.shape != (desc.N_JOINTS,) or dq.shape != (desc.N_JOINTS,):
-            self.log.warning("joint_states with missing positions or velocities: ignored", throttle_duration_sec=1.0)
+        try:
+            q, dq = self._order.take(names, position, velocity)
+        except JointOrderError as exc:
+            self.rejected_joint_states += 1
+            self.log.warning(f"{exc}: ignored", throttle_duration_sec=1.0)
             return
         sample = EstimatorSample(stamp_seconds(stamp), q, dq, self.gyro, self.accel, self.contacts)
         rejected, repeated = self.core.rejected_samples, self.core.repeated_samples
@@ -254,6 +249,7 @@ class EstimatorNode:
         p50, p99 = self.tick_us.percentiles(50, 99)
         d.values = [KeyValue(key=k, value=v) for k, v in {
             "estimates": str(self.count), "rejected_samples": str(self.core.rejected_samples),
+            "rejected_joint_states": str(self.rejected_joint_states),
             "update_us_p50": f"{p50:.1f}", "update_us_p99": f"{p99:.1f}",
             "left_contact": str(st.contact["l"]), "right_contact": str(st.contact["r"]),
             "joint_state_gap_ms_max": f"{1e3 * self.joint_gaps.take():.1f}"}.items()]  # received, since the last report

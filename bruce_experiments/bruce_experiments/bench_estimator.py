@@ -60,6 +60,7 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
 
     from bruce_common import cdr
     from bruce_description import model as desc
+    from bruce_description.joint_order import JointOrder
     from bruce_estimator.config import ESTIMATOR_PARAMS
     from bruce_estimator.config import NODE_NAME as EST
     from bruce_estimator.core import ComplementaryEstimator, EstimatorSample
@@ -82,7 +83,7 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
         wire.append((serialize_message(imu), serialize_message(c), serialize_message(js)))
     reader = cdr.NamedArrays(2, with_u8=False)
     contacts = np.zeros(4, dtype=bool)
-    index = None
+    order = JointOrder()
     us = np.empty(len(wire))
     clock = time.perf_counter
     ref = machine.Reference()
@@ -91,9 +92,7 @@ def _core_with_message_read(samples, params_dir=None) -> dict:
         _s, _n, gyro, accel = cdr.read_imu(imu_b)
         _s, _n, contacts[:] = cdr.read_foot_contacts(c_b)
         sec, nsec, _mode, names, (pos, vel) = reader.read(js_b)
-        if index is None:
-            index = np.array([list(names).index(j) for j in desc.JOINT_NAMES])
-        q, dq = np.asarray(pos, dtype=float)[index], np.asarray(vel, dtype=float)[index]
+        q, dq = order.take(names, pos, vel)
         est.update(EstimatorSample(sec + nsec * 1e-9, q, dq, gyro, accel, contacts))
         us[i] = (clock() - t0) * 1e6
         ref.tick()

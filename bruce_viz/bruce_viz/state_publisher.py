@@ -26,6 +26,7 @@ import numpy as np
 
 from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
+from bruce_description.joint_order import JointOrder, JointOrderError
 
 from .config import STATE_PUBLISHER_NODE, STATE_PUBLISHER_PARAMS
 from .markers import plan_markers
@@ -72,8 +73,7 @@ class StatePublisher:
         legs = [(j.parent, j.child) for j in self.tree.movable]
         self.tf_full = TfCdr([(p.odom_frame, self.tree.root)] + legs)
         self.tf_legs = TfCdr(legs)
-        self._index = None
-        self._names = None
+        self._order = JointOrder(self.tree.joint_names)
         self._last_js_stamp = None
         self.odom = None
         self.odom_received = -math.inf
@@ -107,17 +107,12 @@ class StatePublisher:
         r.x, r.y, r.z, r.w = quat
 
     def _joint_positions(self, names, positions):
-        if names != self._names:
-            try:
-                self._index = np.array([list(names).index(j) for j in self.tree.joint_names])
-            except ValueError:
-                self._index = None
-            self._names = names
-        if self._index is None or len(positions) != len(names):
+        try:
+            (q,) = self._order.take(names, positions)
+        except JointOrderError as exc:
             self.stats["rejected_joint_states"] += 1
-            self.log.warning("joint_states without the URDF's joints: no /tf", throttle_duration_sec=5.0)
+            self.log.warning(f"{exc} (the URDF's): no /tf", throttle_duration_sec=5.0)
             return None
-        q = np.asarray(positions, dtype=float)[self._index]
         if not np.all(np.isfinite(q)):
             self.stats["non_finite"] += 1
             return None
