@@ -174,3 +174,33 @@ def test_walking_damps_the_stance_joints_around_rest_or_their_velocity_and_the_s
         np.testing.assert_allclose(cmd.dq_ref[LEGS[side]], dq_leg, atol=1e-12)
         moving += float(np.abs(dq[stance]).max()) > 0.1
     assert moving > 0.5 * len(seen)  # the stance joints do move: the two references differ
+
+
+@pytest.mark.parametrize("bad", ["NaN joint position", "inf base velocity", "five joints", "2-vector base"])
+def test_a_valid_state_with_nan_or_the_wrong_sizes_faults_to_damping_and_never_commands_a_nan(bad):
+    """A state estimate marked valid but carrying a NaN or inf, or arrays of other sizes than the model's (a broken
+    estimator, a foreign /robot_state publisher), is not acted on: FAULT at once, a finite damping command,
+    counted. Before, a NaN joint position went into the command's q_ref and a short array raised in the tick."""
+    import dataclasses
+
+    r = InprocRunner()
+    r.run_until(1.0)
+    c = r.controller
+    assert c.mode == modes.STANDING
+    s = dataclasses.replace(r.est.state)  # a copy: the estimator's own stays as it was
+    if bad == "NaN joint position":
+        s.q = s.q.copy()
+        s.q[3] = math.nan
+    elif bad == "inf base velocity":
+        s.base_linvel = np.array([0.0, math.inf, 0.0])
+    elif bad == "five joints":
+        s.q = s.q[:5].copy()
+    else:
+        s.base_pos = s.base_pos[:2].copy()
+    s.time += 0.002
+    out = c.tick(s)
+    assert c.mode == modes.FAULT and "NaN/inf or the wrong sizes" in c.reason
+    assert out.command.mode == MODE_DAMPING
+    for a in (out.command.q_ref, out.command.dq_ref, out.command.tau_ff, out.command.kp, out.command.kd):
+        assert np.all(np.isfinite(a))
+    assert c.rejected_states == 1

@@ -30,6 +30,7 @@ from bruce_common.qp import SOLVED
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
 
+from . import kernels as K
 from . import modes, support
 from .core import WbcReference, WholeBodyController, yaw_matrix
 from .ik import LegIK
@@ -81,6 +82,7 @@ class Controller:
         self.sole_ids = {sd: self.robot.frame_id(desc.SOLE_FRAMES[sd]) for sd in desc.SIDES}
         self._stand_at_dcm = False  # the next standing reference holds the CoM above the DCM (after a walk)
         self.qp_failures = 0
+        self.rejected_states = 0  # estimates marked valid with NaN/inf or the wrong sizes
         self.qp_status = 0
         self.qp_us = 0.0
         self.cpu_us = 0.0
@@ -140,12 +142,15 @@ class Controller:
         m, p = self.machine, self.p
         t = s.time
         mode_before = m.mode
-        if p.auto_stand and mode_before == modes.IDLE and s.valid:
+        valid = s.valid and self._state_ok(s)
+        if s.valid and not valid:
+            self.rejected_states += 1
+        if p.auto_stand and mode_before == modes.IDLE and valid:
             m.request(modes.STANDING)
         qp_ok = True
         self.qp_status, self.qp_us, self.swing_err = 0, 0.0, None
         self.swing_cmd = None
-        balancing = s.valid and mode_before in (modes.STANDING, modes.WALKING)
+        balancing = valid and mode_before in (modes.STANDING, modes.WALKING)
         plan_age = t - max(self.plan_time, self.walk_start)
         # before the first plan of a walk the robot still stands on both feet: the planner (told by our status)
         # gets first_plan_timeout_s to start, then every plan must follow the last within plan_timeout_s
@@ -186,14 +191,17 @@ class Controller:
             touchdown = False
         cv = s.com_vel
         mode = m.step(modes.Inputs(
-            time=t, state_valid=s.valid, state_age=0.0, tilt=s.tilt, any_contact=s.contact["l"] or s.contact["r"],
-            com_speed=math.hypot(float(cv[0]), float(cv[1])),
+            time=t, state_valid=valid, state_age=0.0, tilt=s.tilt if valid else 0.0,
+            any_contact=s.contact["l"] or s.contact["r"],
+            com_speed=math.hypot(float(cv[0]), float(cv[1])) if valid else 0.0,
             # the controller's own stale-plan handling (stopping, or the first plan's grace) comes first
             plan_age=-math.inf if self.stopping or self.plan_time < self.walk_start else plan_age, qp_ok=qp_ok,
             touchdown=touchdown,
             stop_overrun=self.stopping and self._stop_overrun(t)))
         self.touchdown_seen = False
         changed = mode != mode_before
+        if changed and s.valid and not valid:
+            m.reason = "state estimate with NaN/inf or the wrong sizes"
         if changed:
             if mode == modes.STANDING:
                 self.stand_ref = None  # a new standing reference from the next state
@@ -212,6 +220,17 @@ class Controller:
         self.cpu_us = (time.thread_time() - c0) * 1e6
         return ControlOutput(cmd, mode, changed, m.reason, self.qp_status, self.qp_us,
                              (time.perf_counter() - t0) * 1e6, self.swing_err)
+
+    def _state_ok(self, s) -> bool:
+        """A state estimate the controller can act on: the model's sizes, no NaN or inf (an estimate marked valid
+        that is not is treated as invalid: FAULT, damping)."""
+        n = desc.N_JOINTS
+        shapes = ((s.base_pos, (3,)), (s.base_rot, (3, 3)), (s.base_linvel, (3,)), (s.base_angvel, (3,)),
+                  (s.q, (n,)), (s.dq, (n,)), (s.com_pos, (3,)), (s.com_vel, (3,)), (s.dcm, (2,)))
+        if not all(isinstance(a, np.ndarray) and a.shape == shape for a, shape in shapes):
+            return False
+        return (math.isfinite(s.time) and math.isfinite(s.omega) and math.isfinite(s.com_height)
+                and bool(K.state_finite(*(a for a, _shape in shapes))))
 
     # references ------------------------------------------------------------------
     def _standing_reference(self, heading: float, dcm=None) -> WbcReference:

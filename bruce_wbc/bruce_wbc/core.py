@@ -312,6 +312,8 @@ class WholeBodyController:
         tasks, (8b) and (10) use, computed once. M, nle, the CoM, Ag and the frames' placements are views of
         Pinocchio's data (bound at construction), updated in place here."""
         base_rot = np.asarray(base_rot, dtype=float)
+        if len(q) != self.nv - 6 or len(dq) != self.nv - 6:  # the compiled copy below does not check
+            raise ValueError(f"set_state: {len(q)} joint positions and {len(dq)} velocities for {self.nv - 6} joints")
         # the torso is the free flyer's own frame: in LOCAL_WORLD_ALIGNED its Jacobian is [R 0; 0 R] on the
         # base columns, its drift zero, its velocity the world-frame base twist (no Pinocchio call needed)
         K.base_state(self.q, self.J_base, self.vel_base, base_pos, base_rot, q, base_linvel_world, base_angvel_world)
