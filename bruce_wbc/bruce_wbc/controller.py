@@ -29,6 +29,7 @@ from bruce_common.params import ParamValues
 from bruce_common.qp import SOLVED
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
+from bruce_description.state import RobotStateData
 
 from . import kernels as K
 from . import modes, support
@@ -108,6 +109,7 @@ class Controller:
         core.solve(ref)
         self.ik.solve(core.q, core.v, "r", p, np.zeros(3), 0.0)
         self.ik.reset()
+        self._state_ok(RobotStateData())  # the state check's kernel, with the arrays of a state estimate
 
     # inputs besides the state ------------------------------------------------
     @property
