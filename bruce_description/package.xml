@@ -6,6 +6,7 @@
   <description>BRUCE robot model (MJCF for MuJoCo and Pinocchio), joint order, frames, limits, the state and joint-command contracts.</description>
   <maintainer email="dev@bruce-walking.invalid">BRUCE walking stack developers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>bruce_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -109,3 +109,35 @@ def test_planner_node_plans_only_when_walking_and_stops_on_stale_state(rclpy_nod
     # plans still in flight may arrive late on a loaded machine: count by their own stamps
     assert sum(1 for p in plans if stamp(p) > stamp(stale) + 0.01) <= 2
     node.destroy_timer(timer)
+
+
+def test_a_valid_marked_state_with_nan_or_the_wrong_sizes_gets_no_plan_and_is_counted(ros_domain):
+    """plan_on, the planner node's step on a state estimate: a state marked valid with a NaN or a short joint array
+    gets no plan (a short array raised in the planner's kinematics before), the reason says why, and it is
+    counted; a sound state then plans."""
+    import dataclasses
+
+    import rclpy
+
+    from bruce_description.state import RobotStateData
+    from bruce_planner.node import PlannerNode
+
+    rclpy.init()
+    node = PlannerNode(state_topic=False)
+    try:
+        robot = desc.default_model()
+        good = RobotStateData(valid=True, reason="", base_pos=np.array([0.0, 0.0, 0.42]),
+                              q=np.array(robot.stand_joint_positions), contact={"l": True, "r": True})
+        t = 1.0
+        for bad in (dataclasses.replace(good, q=good.q[:5].copy()),
+                    dataclasses.replace(good, dcm=np.array([0.0, math.nan]))):
+            bad.time = t
+            assert node.plan_on(bad, walking=True) is None
+            assert "NaN/inf or the wrong sizes" in node.reason
+            t += 0.01
+        assert node.rejected_states == 2
+        good.time = t
+        assert node.plan_on(good, walking=True) is not None
+    finally:
+        node.node.destroy_node()
+        rclpy.shutdown()

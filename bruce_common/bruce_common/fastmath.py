@@ -134,6 +134,21 @@ def solve_spd(A, b):
     return x
 
 
+@njit(cache=True)
+def _finite(a):
+    for v in a.flat:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def state_finite(base_pos, base_rot, linvel, angvel, q, dq, com_pos, com_vel, dcm):
+    """No NaN or inf in a state estimate's arrays (bruce_description.state.well_formed)."""
+    return (_finite(base_pos) and _finite(base_rot) and _finite(linvel) and _finite(angvel) and _finite(q)
+            and _finite(dq) and _finite(com_pos) and _finite(com_vel) and _finite(dcm))
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module."""
     R = exp3(np.array([0.1, -0.2, 0.3]))
@@ -142,3 +157,5 @@ def warm_up() -> None:
     matmul(R, R.T)
     matvec(R.T, np.ones(3))
     solve_spd(np.eye(3) * 2.0, np.ones(3))
+    z3 = np.zeros(3)
+    state_finite(z3, R, z3, z3, np.zeros(10), np.zeros(10), z3, z3, np.zeros(2))

@@ -15,6 +15,8 @@ import numpy as np
 from .model import GRAVITY, N_JOINTS
 
 DEFAULT_COM_HEIGHT = 0.37  # [m], until the estimator has measured one
+_SHAPES = (("base_pos", (3,)), ("base_rot", (3, 3)), ("base_linvel", (3,)), ("base_angvel", (3,)),
+           ("q", (N_JOINTS,)), ("dq", (N_JOINTS,)), ("com_pos", (3,)), ("com_vel", (3,)), ("dcm", (2,)))
 
 
 @dataclass
@@ -88,6 +90,19 @@ def quat_wxyz_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
 
 def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def well_formed(s) -> bool:
+    """A state estimate its consumers can act on: every array of the model's size, no NaN or inf. The planner and
+    the controller treat an estimate marked valid that is not as invalid (a broken estimator, a foreign
+    /robot_state publisher)."""
+    from bruce_common.fastmath import state_finite
+
+    arrays = [getattr(s, name, None) for name, _shape in _SHAPES]
+    if not all(isinstance(a, np.ndarray) and a.shape == shape for a, (_name, shape) in zip(arrays, _SHAPES)):
+        return False
+    return (math.isfinite(s.time) and math.isfinite(s.omega) and math.isfinite(s.com_height)
+            and bool(state_finite(*arrays)))
 
 
 def state_from_msg(msg, out: RobotStateData | None = None) -> RobotStateData:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from bruce_common import ros_runtime
 from bruce_common.params import declare_and_load
 from bruce_common.timing import Housekeeping, RateGate
-from bruce_description.state import RobotStateData, state_from_msg
+from bruce_description.state import RobotStateData, state_from_msg, well_formed
 
 from .config import NODE_NAME, PLANNER_PARAMS
 from .convert import plan_to_msg
@@ -42,6 +42,8 @@ class PlannerNode:
         self.tick = PlannerTick(self.p)
         self.core = self.tick.core
         self.state = RobotStateData()
+        well_formed(self.state)  # the state check's kernel, loaded now, not at the first state
+        self.rejected_states = 0  # robot_state marked valid with NaN/inf or the wrong sizes
         self.last_state_time: float | None = None
         self.walk_requested = False
         self.reason = "waiting for robot_state"
@@ -83,6 +85,10 @@ class PlannerNode:
         self.last_state_time = s.time
         if not s.valid:
             self.reason = f"robot_state invalid: {s.reason}"
+            return None
+        if not well_formed(s):
+            self.rejected_states += 1
+            self.reason = "robot_state invalid: marked valid, with NaN/inf or the wrong sizes"
             return None
         plan = self.tick.tick(s, walking)
         if plan is None:
@@ -128,6 +134,7 @@ class PlannerNode:
                 "cmd_target": ", ".join(f"{v:.3f}" for v in f.target),
                 "cmd_active": ", ".join(f"{v:.3f}" for v in f.active),
                 "qp_failures": str(core.qp_failures), "qp_solve_us": f"{core.last_qp_us:.1f}",
+                "rejected_states": str(self.rejected_states),
                 "fault": core.fault or "none"}
         d.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr = self.DiagnosticArray(status=[d])

@@ -29,9 +29,8 @@ from bruce_common.params import ParamValues
 from bruce_common.qp import SOLVED
 from bruce_description import model as desc
 from bruce_description.joint_command import MODE_DAMPING, MODE_DIRECT_FORCE, ActuatorCommand
-from bruce_description.state import RobotStateData
+from bruce_description.state import RobotStateData, well_formed
 
-from . import kernels as K
 from . import modes, support
 from .core import WbcReference, WholeBodyController, yaw_matrix
 from .ik import LegIK
@@ -109,7 +108,7 @@ class Controller:
         core.solve(ref)
         self.ik.solve(core.q, core.v, "r", p, np.zeros(3), 0.0)
         self.ik.reset()
-        self._state_ok(RobotStateData())  # the state check's kernel, with the arrays of a state estimate
+        well_formed(RobotStateData())  # the state check's kernel, with the arrays of a state estimate
 
     # inputs besides the state ------------------------------------------------
     @property
@@ -144,7 +143,7 @@ class Controller:
         m, p = self.machine, self.p
         t = s.time
         mode_before = m.mode
-        valid = s.valid and self._state_ok(s)
+        valid = s.valid and well_formed(s)
         if s.valid and not valid:
             self.rejected_states += 1
         if p.auto_stand and mode_before == modes.IDLE and valid:
@@ -222,17 +221,6 @@ class Controller:
         self.cpu_us = (time.thread_time() - c0) * 1e6
         return ControlOutput(cmd, mode, changed, m.reason, self.qp_status, self.qp_us,
                              (time.perf_counter() - t0) * 1e6, self.swing_err)
-
-    def _state_ok(self, s) -> bool:
-        """A state estimate the controller can act on: the model's sizes, no NaN or inf (an estimate marked valid
-        that is not is treated as invalid: FAULT, damping)."""
-        n = desc.N_JOINTS
-        shapes = ((s.base_pos, (3,)), (s.base_rot, (3, 3)), (s.base_linvel, (3,)), (s.base_angvel, (3,)),
-                  (s.q, (n,)), (s.dq, (n,)), (s.com_pos, (3,)), (s.com_vel, (3,)), (s.dcm, (2,)))
-        if not all(isinstance(a, np.ndarray) and a.shape == shape for a, shape in shapes):
-            return False
-        return (math.isfinite(s.time) and math.isfinite(s.omega) and math.isfinite(s.com_height)
-                and bool(K.state_finite(*(a for a, _shape in shapes))))
 
     # references ------------------------------------------------------------------
     def _standing_reference(self, heading: float, dcm=None) -> WbcReference:

@@ -92,21 +92,6 @@ def swing_orientation_task(J, drift, a_des, w, J6, drift6, vel6, R, foot_offset,
 
 
 @njit(cache=True)
-def _finite(a):
-    for v in a.flat:
-        if not math.isfinite(v):
-            return False
-    return True
-
-
-@njit(cache=True)
-def state_finite(base_pos, base_rot, linvel, angvel, q, dq, com_pos, com_vel, dcm):
-    """No NaN or inf in a state estimate's arrays."""
-    return (_finite(base_pos) and _finite(base_rot) and _finite(linvel) and _finite(angvel) and _finite(q)
-            and _finite(dq) and _finite(com_pos) and _finite(com_vel) and _finite(dcm))
-
-
-@njit(cache=True)
 def base_state(q, J_base, vel_base, base_pos, R, q_joints, linvel, angvel):
     """The configuration q = (base position, base quaternion x, y, z, w, joints) from a world-frame base pose
     (the quaternion by Shepperd's method, w >= 0: bruce_description.state.matrix_to_quat_wxyz's arithmetic),
@@ -290,7 +275,6 @@ def warm_up() -> None:
                            0.1, e3, e3, e3)
     task_off(w[24:27])
     base_state(np.zeros(nv + 1), np.zeros((6, nv)), np.zeros(6), e3, m3, np.zeros(nv - 6), e3, e3)
-    state_finite(e3, m3, e3, e3, np.zeros(nv - 6), np.zeros(nv - 6), e3, e3, np.zeros(2))
     foot_points(np.zeros((12, nv)), np.zeros(12), 0, m6, np.zeros(6), np.zeros(6), m3, np.zeros((2, 3)))
     n, m = nv + 12, 26
     H, g, A, lo, hi = np.zeros((n, n)), np.zeros(n), np.zeros((m, n)), np.zeros(m), np.zeros(m)
