@@ -204,3 +204,26 @@ def test_a_valid_state_with_nan_or_the_wrong_sizes_faults_to_damping_and_never_c
     for a in (out.command.q_ref, out.command.dq_ref, out.command.tau_ff, out.command.kp, out.command.kd):
         assert np.all(np.isfinite(a))
     assert c.rejected_states == 1
+
+
+@pytest.mark.parametrize("bad", ["NaN foothold", "no foothold", "zero duration", "NaN rate"])
+def test_a_usable_plan_with_nan_or_no_foothold_is_not_followed(bad):
+    """A plan marked valid but with a NaN, no foothold or a non-positive duration (a broken or foreign
+    /footstep_plan publisher) is counted and not followed: the walk goes on on the last sound plan (which goes
+    stale if no other comes). Before, a NaN foothold went into the swing target and the command, and a plan
+    without footholds raised in the tick."""
+    import dataclasses
+
+    r = _walking_runner(1.0)
+    c = r.controller
+    good = c.plan
+    over = {"NaN foothold": {"footholds": np.array([[math.nan, 0.0, 0.0]])},
+            "no foothold": {"footholds": np.zeros((0, 3))}, "zero duration": {"duration": 0.0},
+            "NaN rate": {"omega": math.nan}}[bad]
+    c.set_plan(dataclasses.replace(good, **over), r.sim.time)
+    assert c.plan is good and c.rejected_plans == 1
+    s = dataclasses.replace(r.est.state, time=r.est.state.time + 0.002)
+    out = c.tick(s)
+    assert c.mode == modes.WALKING
+    for a in (out.command.q_ref, out.command.dq_ref, out.command.tau_ff):
+        assert np.all(np.isfinite(a))

@@ -83,6 +83,7 @@ class Controller:
         self._stand_at_dcm = False  # the next standing reference holds the CoM above the DCM (after a walk)
         self.qp_failures = 0
         self.rejected_states = 0  # estimates marked valid with NaN/inf or the wrong sizes
+        self.rejected_plans = 0  # usable plans with NaN/inf, no foothold or the wrong sizes
         self.qp_status = 0
         self.qp_us = 0.0
         self.cpu_us = 0.0
@@ -130,9 +131,27 @@ class Controller:
         """The latest footstep plan (bruce_planner.core.Plan), computed from the state of time ``t_plan``."""
         if not plan.usable:
             return  # a planner fault: the plan is not followed and goes stale
+        if not self._plan_ok(plan):
+            self.rejected_plans += 1  # not followed either: it goes stale, and the stale-plan handling stops the walk
+            return
         self.plan = plan
         self.plan_time = t_plan
         self.touchdown_seen = self.touchdown_seen or plan.touchdown
+
+    @staticmethod
+    def _plan_ok(plan) -> bool:
+        """A plan the swing and the capture step can follow: a stance side, at least one foothold, every number
+        finite, a positive duration and rate (a broken or foreign /footstep_plan publisher)."""
+        try:
+            footholds = np.asarray(plan.footholds, dtype=float)
+            arrays = (footholds, np.asarray(plan.stance_foot, dtype=float), np.asarray(plan.command, dtype=float))
+            ok = (plan.stance in SIDE and footholds.ndim == 2 and footholds.shape[0] >= 1 and footholds.shape[1] == 3
+                  and arrays[1].shape == (3,) and arrays[2].shape == (3,))
+            scalars = (float(plan.phase_start), float(plan.duration), float(plan.omega))
+        except (TypeError, ValueError):
+            return False
+        return (ok and all(math.isfinite(x) for x in scalars) and plan.duration > 0.0 and plan.omega > 0.0
+                and all(bool(np.isfinite(a).all()) for a in arrays))
 
     # the tick -----------------------------------------------------------------
     def tick(self, s) -> ControlOutput:

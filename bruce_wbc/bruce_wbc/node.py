@@ -171,7 +171,7 @@ class WbcNode:
                    else DiagnosticStatus.ERROR)
         d.message = f"{modes.NAMES[c.mode]}: {c.reason}"
         vals = {"mode": modes.NAMES[c.mode], "commands": str(self.commands), "qp_failures": str(c.qp_failures),
-                "rejected_states": str(c.rejected_states),
+                "rejected_states": str(c.rejected_states), "rejected_plans": str(c.rejected_plans),
                 "deadline_misses": str(self.deadline_misses), "deadline_us": f"{self.deadline_us:.0f}",
                 "state_gap_ms_max": f"{1e3 * self.state_gaps.take():.1f}"}  # robot_state received, since the last one
         for key, rolling in (("tick_us", self.tick_us), ("cpu_us", self.cpu_us), ("callback_us", self.callback_us)):
