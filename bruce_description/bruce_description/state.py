@@ -15,8 +15,6 @@ import numpy as np
 from .model import GRAVITY, N_JOINTS
 
 DEFAULT_COM_HEIGHT = 0.37  # [m], until the estimator has measured one
-_SHAPES = (("base_pos", (3,)), ("base_rot", (3, 3)), ("base_linvel", (3,)), ("base_angvel", (3,)),
-           ("q", (N_JOINTS,)), ("dq", (N_JOINTS,)), ("com_pos", (3,)), ("com_vel", (3,)), ("dcm", (2,)))
 
 
 @dataclass
@@ -92,17 +90,25 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+_state_finite = None  # bruce_common.fastmath.state_finite, once well_formed has run
+
+
 def well_formed(s) -> bool:
     """A state estimate its consumers can act on: every array of the model's size, no NaN or inf. The planner and
     the controller treat an estimate marked valid that is not as invalid (a broken estimator, a foreign
-    /robot_state publisher)."""
-    from bruce_common.fastmath import state_finite
-
-    arrays = [getattr(s, name, None) for name, _shape in _SHAPES]
-    if not all(isinstance(a, np.ndarray) and a.shape == shape for a, (_name, shape) in zip(arrays, _SHAPES)):
+    /robot_state publisher). About 2 us: the controller runs it every tick."""
+    global _state_finite
+    if _state_finite is None:  # imported at the first call: numba stays out of this module's light users
+        from bruce_common.fastmath import state_finite as _state_finite
+    try:
+        sized = (s.base_pos.shape == (3,) and s.base_rot.shape == (3, 3) and s.base_linvel.shape == (3,)
+                 and s.base_angvel.shape == (3,) and s.q.shape == (N_JOINTS,) and s.dq.shape == (N_JOINTS,)
+                 and s.com_pos.shape == (3,) and s.com_vel.shape == (3,) and s.dcm.shape == (2,))
+    except AttributeError:  # not an array
         return False
-    return (math.isfinite(s.time) and math.isfinite(s.omega) and math.isfinite(s.com_height)
-            and bool(state_finite(*arrays)))
+    return (sized and math.isfinite(s.time) and math.isfinite(s.omega) and math.isfinite(s.com_height)
+            and _state_finite(s.base_pos, s.base_rot, s.base_linvel, s.base_angvel, s.q, s.dq, s.com_pos, s.com_vel,
+                             s.dcm))
 
 
 def state_from_msg(msg, out: RobotStateData | None = None) -> RobotStateData:
