@@ -141,17 +141,17 @@ class Controller:
     @staticmethod
     def _plan_ok(plan) -> bool:
         """A plan the swing and the capture step can follow: a stance side, at least one foothold, every number
-        finite, a positive duration and rate (a broken or foreign /footstep_plan publisher)."""
+        finite (a NaN or inf makes the sum non-finite), a positive duration and rate (a broken or foreign
+        /footstep_plan publisher)."""
         try:
-            footholds = np.asarray(plan.footholds, dtype=float)
-            arrays = (footholds, np.asarray(plan.stance_foot, dtype=float), np.asarray(plan.command, dtype=float))
-            ok = (plan.stance in SIDE and footholds.ndim == 2 and footholds.shape[0] >= 1 and footholds.shape[1] == 3
-                  and arrays[1].shape == (3,) and arrays[2].shape == (3,))
-            scalars = (float(plan.phase_start), float(plan.duration), float(plan.omega))
-        except (TypeError, ValueError):
+            fh, sf, cmd = plan.footholds, plan.stance_foot, plan.command
+            sized = (plan.stance in SIDE and fh.ndim == 2 and fh.shape[0] >= 1 and fh.shape[1] == 3
+                     and sf.shape == (3,) and cmd.shape == (3,))
+            total = float(fh.sum()) + float(sf.sum()) + float(cmd.sum()) + float(plan.phase_start) \
+                + float(plan.duration) + float(plan.omega)
+        except (AttributeError, TypeError, ValueError):
             return False
-        return (ok and all(math.isfinite(x) for x in scalars) and plan.duration > 0.0 and plan.omega > 0.0
-                and all(bool(np.isfinite(a).all()) for a in arrays))
+        return sized and math.isfinite(total) and plan.duration > 0.0 and plan.omega > 0.0
 
     # the tick -----------------------------------------------------------------
     def tick(self, s) -> ControlOutput:
