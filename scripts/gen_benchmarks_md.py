@@ -53,8 +53,9 @@ def _ref(r: dict) -> str:
 
 
 MACHINE_NOTE = ("Machine reference: a fixed workload of small numpy products timed between the ticks "
-                "(bruce_experiments.machine), p50 / p99 [us]; about 23 / 50-75 when this virtual machine runs fast, "
-                "and the figures beside it scale with it.")
+                "(bruce_experiments.machine), p50 / p99 [us]. When this virtual machine runs fast it is about 23 / "
+                "50-75 alone, and about 26 / 60 between the planner's or the estimator's ticks and 31 / 65 between "
+                "the WBC's (the walk's own use of the caches slows it); the figures beside it scale with it.")
 
 
 def wbc(d, meta) -> list[str]:
@@ -94,13 +95,18 @@ def estimator(d, meta) -> list[str]:
 def planner(d, meta) -> list[str]:
     t = d["targets"]["planner_tick_p99_us_fastest_backend"]
     out = ["## Footstep planner tick (in-process)", "", _src(meta), "",
-           "Closed-loop LIPM at 0.3 m/s with the paper's four pushes, replanning every 2 ms.", "",
+           "Closed-loop LIPM at 0.3 m/s with the paper's four pushes, replanning every 2 ms. The planner tick is the "
+           "planner's own (`FootstepPlanner.tick`); until session 12 this bench timed the walker's whole step, "
+           "its LIPM integration included (that column).", "",
            f"| backend | planner tick p50 / p99 [us] (target p99 < {t:.0f}) | QP solve p50 / p99 [us] | QP failures | "
-           "machine reference [us] |", "|---|---|---|---|---|"]
+           "the walker's step, its LIPM integration included, p50 / p99 [us] | machine reference [us] |",
+           "|---|---|---|---|---|---|"]
     for name, r in d["backends"].items():
         pt, qp = r["planner_tick_us"], r["qp_solve_us"]
+        ws = r.get("walker_step_us")
+        step = f"{ws['p50']:.0f} / {ws['p99']:.0f}" if ws else "n/a"
         out.append(f"| {name} | {pt['p50']:.0f} / {pt['p99']:.0f} ({_ok(pt['p99'], t)}) | {qp['p50']:.0f} / "
-                   f"{qp['p99']:.0f} | {r['qp_failures']} | {_ref(r)} |")
+                   f"{qp['p99']:.0f} | {r['qp_failures']} | {step} | {_ref(r)} |")
     rec = d.get("lipm_push_recovery_N_s", {})
     if rec:
         out += ["", "Largest 0.1 s push the LIPM walker recovers with this planner [N s] (the step-timing "

@@ -24,14 +24,25 @@ def _params(params_dir, **over):
 
 
 def bench_ticks(solver: str, seconds: float, params_dir=None) -> dict:
-    """Closed-loop LIPM walking at 0.3 m/s with pushes; replanning every 2 ms."""
+    """Closed-loop LIPM walking at 0.3 m/s with pushes; replanning every 2 ms. ``planner_tick_us``: the planner's
+    tick alone; ``walker_step_us``: the walker's whole step, its LIPM integration and DCM included (what this
+    bench reported as the tick until session 12)."""
     from bruce_planner.lipm import LipmWalker
 
     walker = LipmWalker(_params(params_dir, solver=solver), com_height=0.33)
     walker.start_on_nominal((0.3, 0.0, 0.0))
-    tick_us, qp_us = [], []
+    tick_us, step_us, qp_us = [], [], []
     clock = time.perf_counter
     ref = machine.Reference()
+    planner_tick = walker.planner.tick
+
+    def timed_tick(*args, **kw):  # the planner's own tick, without the walker's LIPM integration around it
+        t0 = clock()
+        out = planner_tick(*args, **kw)
+        tick_us.append((clock() - t0) * 1e6)
+        return out
+
+    walker.planner.tick = timed_tick
     pushes = {1.0: (0.3, 0.0), 2.5: (0.0, 0.25), 4.0: (-0.3, 0.0), 5.5: (0.0, -0.25)}  # m/s velocity kicks
     while walker.t < seconds:
         kick = None
@@ -41,13 +52,14 @@ def bench_ticks(solver: str, seconds: float, params_dir=None) -> dict:
                 del pushes[t_push]
         t0 = clock()
         walker.step(kick)
-        tick_us.append((clock() - t0) * 1e6)
+        step_us.append((clock() - t0) * 1e6)
         qp_us.append(walker.planner.last_qp_us)
         ref.tick()
         if not walker.viable():
             break
     return {"solver": solver, "lipm_fell": not walker.viable(), "sim_seconds": walker.t,
-            "planner_tick_us": percentiles(tick_us), "qp_solve_us": percentiles(qp_us),
+            "planner_tick_us": percentiles(tick_us), "walker_step_us": percentiles(step_us),
+            "qp_solve_us": percentiles(qp_us),
             "qp_failures": walker.planner.qp_failures, "steps": walker.planner.step_count,
             "machine_reference_us": ref.result()}
 
@@ -83,6 +95,7 @@ def run(out: Path, seconds: float = 5.0, params_dir=None, with_push_table: bool 
     print(f"bench planner: tick p50/p99 daqp {d['planner_tick_us']['p50']:.0f}/{d['planner_tick_us']['p99']:.0f} us "
           f"(QP {d['qp_solve_us']['p50']:.0f}/{d['qp_solve_us']['p99']:.0f}), osqp "
           f"{o['planner_tick_us']['p50']:.0f}/{o['planner_tick_us']['p99']:.0f} us "
-          f"(QP {o['qp_solve_us']['p50']:.0f}/{o['qp_solve_us']['p99']:.0f}); target p99 < 100 us; "
+          f"(QP {o['qp_solve_us']['p50']:.0f}/{o['qp_solve_us']['p99']:.0f}); target p99 < 100 us; daqp's walker "
+          f"step with its LIPM integration {d['walker_step_us']['p50']:.0f}/{d['walker_step_us']['p99']:.0f} us; "
           f"daqp's {machine.summary(d['machine_reference_us'])} -> {out / 'planner.json'}")
     return res

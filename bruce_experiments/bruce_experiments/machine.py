@@ -6,7 +6,9 @@ the run between them, nothing else running; a fixed workload timed right before 
 showed nothing). A tick time alone therefore does not say whether the code or the machine changed. The
 compute benchmarks time a fixed reference workload - small numpy products and Python arithmetic, the kind
 of work a control tick does - between their own ticks (one call every ``REFERENCE_EVERY`` ticks) and report
-its percentiles beside their figures.
+its percentiles beside their figures. Between the ticks of an in-process walk the reference runs slower than
+alone (the walk's working set evicts its caches): p50 about 31 us between the WBC's ticks, 23 alone, when the
+VM runs fast.
 """
 
 from __future__ import annotations
