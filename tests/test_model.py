@@ -138,3 +138,23 @@ def test_joint_order_takes_a_messages_joints_in_the_models_order_and_refuses_wha
         order.take([n for n in names if n != desc.JOINT_NAMES[3]], pos[:-1])
     (q3,) = order.take(names, pos)  # the complete names again: taken again
     np.testing.assert_array_equal(q3, q)
+
+
+def test_a_robot_state_message_round_trips_and_a_non_unit_orientation_makes_it_invalid():
+    from bruce_description.state import RobotStateData, state_from_msg, state_to_msg
+    from bruce_msgs.msg import RobotState
+
+    rot = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
+    s = RobotStateData(time=0.0, valid=True, reason="", base_pos=np.array([0.1, 0.2, 0.4]), base_rot=rot,
+                       q=np.linspace(-0.5, 0.5, desc.N_JOINTS), dcm=np.array([0.01, -0.02]))
+    msg = RobotState()
+    state_to_msg(s, msg)
+    back = state_from_msg(msg)
+    assert back.valid
+    np.testing.assert_allclose(back.base_rot, rot, atol=1e-12)
+    np.testing.assert_array_equal(back.q, s.q)
+    for w, x in ((0.0, 0.0), (1.2, 0.3), (math.nan, 0.0)):  # zero, too long, NaN
+        msg.base_pose.orientation.w, msg.base_pose.orientation.x = w, x
+        msg.base_pose.orientation.y = msg.base_pose.orientation.z = 0.0
+        bad = state_from_msg(msg)
+        assert not bad.valid and "unit quaternion" in bad.reason

@@ -15,6 +15,7 @@ import numpy as np
 from .model import GRAVITY, N_JOINTS
 
 DEFAULT_COM_HEIGHT = 0.37  # [m], until the estimator has measured one
+QUAT_NORM_TOL = 1e-3  # a message's orientation with |q|^2 further from 1 is not a rotation: the state is invalid
 
 
 @dataclass
@@ -119,6 +120,9 @@ def state_from_msg(msg, out: RobotStateData | None = None) -> RobotStateData:
     p, o = msg.base_pose.position, msg.base_pose.orientation
     s.base_pos = np.array((p.x, p.y, p.z))
     s.base_rot = quat_wxyz_to_matrix(o.w, o.x, o.y, o.z)
+    norm2 = o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z
+    if s.valid and not abs(norm2 - 1.0) < QUAT_NORM_TOL:  # (NaN fails the test too)
+        s.valid, s.reason = False, f"base orientation not a unit quaternion (|q|^2 = {norm2:.3g})"
     lv, av = msg.base_twist.linear, msg.base_twist.angular
     s.base_linvel = np.array((lv.x, lv.y, lv.z))
     s.base_angvel = np.array((av.x, av.y, av.z))
