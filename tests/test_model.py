@@ -158,3 +158,17 @@ def test_a_robot_state_message_round_trips_and_a_non_unit_orientation_makes_it_i
         msg.base_pose.orientation.y = msg.base_pose.orientation.z = 0.0
         bad = state_from_msg(msg)
         assert not bad.valid and "unit quaternion" in bad.reason
+
+
+def test_the_quaternion_of_a_rotation_matrix_matches_pinocchios_in_every_branch_of_shepperds_method():
+    from bruce_description.state import matrix_to_quat_wxyz
+
+    rng = np.random.default_rng(3)
+    rotations = [pin.exp3(rng.normal(size=3)) for _ in range(50)]
+    rotations += [pin.exp3(3.1 * axis) for axis in np.eye(3)]  # near pi: the trace negative, each diagonal largest
+    for R in rotations:
+        w, x, y, z = matrix_to_quat_wxyz(R)
+        ref = pin.Quaternion(R)  # x, y, z, w
+        sign = 1.0 if ref.w >= 0.0 else -1.0
+        assert w >= 0.0
+        np.testing.assert_allclose([x, y, z, w], sign * ref.coeffs(), atol=1e-12)

@@ -37,9 +37,7 @@ class Reader:
         self.pos = 4
 
     def _align(self, n: int) -> None:
-        r = (self.pos - 4) % n
-        if r:
-            self.pos += n - r
+        self.pos = _aligned(self.pos, n)
 
     def u32(self) -> int:
         self._align(4)

@@ -135,7 +135,34 @@ def solve_spd(A, b):
 
 
 @njit(cache=True)
-def _finite(a):
+def quat_wxyz(R):
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
+    r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
+    r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
+    r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
+    tr = r00 + r11 + r22
+    q = np.empty(4)
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q[0], q[1], q[2], q[3] = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q[0], q[1], q[2], q[3] = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q[0], q[1], q[2], q[3] = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q[0], q[1], q[2], q[3] = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
+    if q[0] < 0.0:
+        for i in range(4):
+            q[i] = -q[i]
+    return q
+
+
+@njit(cache=True)
+def finite(a):
+    """No NaN or inf in the array."""
     for v in a.flat:
         if not math.isfinite(v):
             return False
@@ -145,8 +172,8 @@ def _finite(a):
 @njit(cache=True)
 def state_finite(base_pos, base_rot, linvel, angvel, q, dq, com_pos, com_vel, dcm):
     """No NaN or inf in a state estimate's arrays (bruce_description.state.well_formed)."""
-    return (_finite(base_pos) and _finite(base_rot) and _finite(linvel) and _finite(angvel) and _finite(q)
-            and _finite(dq) and _finite(com_pos) and _finite(com_vel) and _finite(dcm))
+    return (finite(base_pos) and finite(base_rot) and finite(linvel) and finite(angvel) and finite(q)
+            and finite(dq) and finite(com_pos) and finite(com_vel) and finite(dcm))
 
 
 def warm_up() -> None:
@@ -159,3 +186,4 @@ def warm_up() -> None:
     solve_spd(np.eye(3) * 2.0, np.ones(3))
     z3 = np.zeros(3)
     state_finite(z3, R, z3, z3, np.zeros(10), np.zeros(10), z3, z3, np.zeros(2))
+    quat_wxyz(R)

@@ -53,27 +53,21 @@ class RobotStateData:
         return math.acos(max(-1.0, min(1.0, float(self.base_rot[2, 2]))))
 
 
+_FASTMATH = []  # bruce_common.fastmath, imported at the first use: numba stays out of this module's light users
+
+
+def _fastmath():
+    if not _FASTMATH:
+        from bruce_common import fastmath
+
+        _FASTMATH.append(fastmath)
+    return _FASTMATH[0]
+
+
 def matrix_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
-    r00, r01, r02 = float(r[0, 0]), float(r[0, 1]), float(r[0, 2])
-    r10, r11, r12 = float(r[1, 0]), float(r[1, 1]), float(r[1, 2])
-    r20, r21, r22 = float(r[2, 0]), float(r[2, 1]), float(r[2, 2])
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
-    elif r00 > r11 and r00 > r22:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        q = ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
-    elif r11 > r22:
-        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
-    if q[0] < 0.0:
-        q = (-q[0], -q[1], -q[2], -q[3])
-    return np.array(q)
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0: bruce_common.fastmath's
+    compiled one, which the WBC's configuration uses too."""
+    return _fastmath().quat_wxyz(np.ascontiguousarray(r, dtype=float))
 
 
 def quat_wxyz_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
@@ -91,16 +85,10 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-_state_finite = None  # bruce_common.fastmath.state_finite, once well_formed has run
-
-
 def well_formed(s) -> bool:
     """A state estimate its consumers can act on: every array of the model's size, no NaN or inf. The planner and
     the controller treat an estimate marked valid that is not as invalid (a broken estimator, a foreign
     /robot_state publisher). About 2 us: the controller runs it every tick."""
-    global _state_finite
-    if _state_finite is None:  # imported at the first call: numba stays out of this module's light users
-        from bruce_common.fastmath import state_finite as _state_finite
     try:
         sized = (s.base_pos.shape == (3,) and s.base_rot.shape == (3, 3) and s.base_linvel.shape == (3,)
                  and s.base_angvel.shape == (3,) and s.q.shape == (N_JOINTS,) and s.dq.shape == (N_JOINTS,)
@@ -108,8 +96,8 @@ def well_formed(s) -> bool:
     except AttributeError:  # not an array
         return False
     return (sized and math.isfinite(s.time) and math.isfinite(s.omega) and math.isfinite(s.com_height)
-            and _state_finite(s.base_pos, s.base_rot, s.base_linvel, s.base_angvel, s.q, s.dq, s.com_pos, s.com_vel,
-                             s.dcm))
+            and _fastmath().state_finite(s.base_pos, s.base_rot, s.base_linvel, s.base_angvel, s.q, s.dq, s.com_pos,
+                                         s.com_vel, s.dcm))
 
 
 def state_from_msg(msg, out: RobotStateData | None = None) -> RobotStateData:

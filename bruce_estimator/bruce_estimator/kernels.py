@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from bruce_common.fastmath import exp3
+from bruce_common.fastmath import exp3, finite
 
 
 @njit(cache=True)
@@ -60,17 +60,9 @@ def attitude_step(R, gyro, bias, accel, acc_kin, compensate, gain, bias_gain, bo
 
 
 @njit(cache=True)
-def _finite(a):
-    for v in a:
-        if not math.isfinite(v):
-            return False
-    return True
-
-
-@njit(cache=True)
 def all_finite(q, dq, gyro, accel):
     """No NaN or inf in a sample's arrays."""
-    return _finite(q) and _finite(dq) and _finite(gyro) and _finite(accel)
+    return finite(q) and finite(dq) and finite(gyro) and finite(accel)
 
 
 @njit(cache=True)

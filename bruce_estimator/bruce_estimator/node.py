@@ -94,6 +94,7 @@ class EstimatorNode:
         self.msg = RobotState()
         self.msg.header.frame_id = "odom"
         self.msg.joint_name = list(desc.JOINT_NAMES)
+        state_to_msg(self.core.state, self.msg)  # its compiled quaternion kernel loaded now, not at the first estimate
         self.odom = Odometry()
         self.odom.header.frame_id = "odom"
         self.odom.child_frame_id = "base_link"

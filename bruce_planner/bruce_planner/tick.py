@@ -16,6 +16,7 @@ import pinocchio as pin
 from bruce_common.lipm import DragLipm
 from bruce_common.params import ParamValues
 from bruce_description import model as desc
+from bruce_description.state import RobotStateData
 
 from .core import LEFT, RIGHT, FootstepPlanner, Plan
 
@@ -33,6 +34,7 @@ class PlannerTick:
         self.period = 1.0 / p.replan_rate_hz
         self.lipm = DragLipm(p.lipm_drag)
         self.last_t = -math.inf
+        self.feet(RobotStateData())  # the base quaternion's compiled kernel, loaded now and not at the first tick
 
     def due(self, t: float) -> bool:
         """A replan is due at this state time (the replan rate, on the robot's time)."""

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from bruce_common.fastmath import log3, matmul, matvec, solve_spd, yaw_rotation
+from bruce_common.fastmath import log3, matmul, matvec, quat_wxyz, solve_spd, yaw_rotation
 
 
 @njit(cache=True)
@@ -94,34 +94,18 @@ def swing_orientation_task(J, drift, a_des, w, J6, drift6, vel6, R, foot_offset,
 @njit(cache=True)
 def base_state(q, J_base, vel_base, base_pos, R, q_joints, linvel, angvel):
     """The configuration q = (base position, base quaternion x, y, z, w, joints) from a world-frame base pose
-    (the quaternion by Shepperd's method, w >= 0: bruce_description.state.matrix_to_quat_wxyz's arithmetic),
-    and the torso's LOCAL_WORLD_ALIGNED Jacobian blocks [R 0; 0 R] and twist (linvel, angvel)."""
-    r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
-    r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
-    r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
-    elif r00 > r11 and r00 > r22:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
-    elif r11 > r22:
-        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
+    (bruce_common.fastmath.quat_wxyz), and the torso's LOCAL_WORLD_ALIGNED Jacobian blocks [R 0; 0 R] and twist
+    (linvel, angvel)."""
+    quat = quat_wxyz(R)
     for i in range(3):
         q[i] = base_pos[i]
+        q[3 + i] = quat[1 + i]
         vel_base[i] = linvel[i]
         vel_base[3 + i] = angvel[i]
         for j in range(3):
             J_base[i, j] = R[i, j]
             J_base[3 + i, 3 + j] = R[i, j]
-    q[3], q[4], q[5], q[6] = x, y, z, w
+    q[6] = quat[0]
     for i in range(q_joints.shape[0]):
         q[7 + i] = q_joints[i]
 
