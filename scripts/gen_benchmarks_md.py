@@ -217,7 +217,8 @@ def robustness(d, meta) -> list[str]:
     out = ["## Push robustness (in-process, sensor noise on)", "", _src(meta), "",
            f"Largest recoverable {d['push_duration_s']} s push impulse [N s] walking {d['walk_speed']} m/s, by push "
            f"direction and gait phase (fraction of T_nom after touchdown), bisection resolution "
-           f"{d['resolution_Ns']} N s; in brackets the bound of the LIPM walker with the same planner"
+           f"{d['resolution_Ns']} N s; in brackets the bound of the LIPM walker with the same planner, pushed in the "
+           f"stance of the robot's pushed step ({', '.join(sorted({str(p.get('stance')) for p in pushes}))})"
            + (f" and the same push ({d['lipm_push_duration_s']} s of constant force)." if d.get("lipm_push_duration_s")
               else " (an instantaneous impulse)."), "",
            "| direction | " + " | ".join(f"phase {ph:.1f}" for ph in phases) + " |", "|---|" + "---|" * len(phases)]

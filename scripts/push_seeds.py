@@ -10,10 +10,12 @@ many seeds with each configuration and counts the walks that did not fall, as th
         [--config NAME='{"planner": {...}, "wbc": {...}}' ...]
 
 Without --config: the defaults alone. The default cells are the defaults' seed-0 limits at the bench's hard
-cells (session 11). The seed also decides the stance foot of the pushed step (seed 0, the bench's: left), and a
-direction pushes a different way on the other side (90 deg in left stance: towards the stance foot): the
-results are also given per stance side. Writes DIR/push_seeds.json and DIR/push_seeds.png; prints one line per
-configuration.
+cells (session 11). With --lipm-fraction F the cells are the bench's whole grid (8 directions x 5 phases), each
+pushed with F times the LIPM walker's bound in the stance of the walk's pushed step (the issue's robustness target
+is the share of cells at >= 80 % of that bound, which the bench measures on one seed). The seed also decides the
+stance foot of the pushed step (seed 0, the bench's: left), and a direction pushes a different way on the other
+side (90 deg in left stance: towards the stance foot): the results are also given per stance side. Writes
+DIR/push_seeds.json and DIR/push_seeds.png; prints one line per configuration.
 """
 
 from __future__ import annotations
@@ -41,8 +43,29 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
+def _lipm_bounds(fraction: float, workers: int) -> dict:
+    """(direction, phase, stance) -> fraction x the LIPM walker's bound, for the bench's grid and both stances."""
+    from bruce_experiments import bench_robustness as br
+
+    keys = [(d, float(ph), st) for d in br.directions_deg(8) for ph in br.PHASES for st in ("left", "right")]
+    h = br.com_height()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        bounds = list(pool.map(_lipm_bound, [(d, ph, h, st) for d, ph, st in keys]))
+    return {k: fraction * b for k, b in zip(keys, bounds)}
+
+
+def _lipm_bound(args) -> float:
+    from bruce_experiments import bench_robustness as br
+
+    d, ph, h, st = args
+    return br.lipm_bound(d, ph, h, br.LIPM_TOL, st)
+
+
 def _walk(task) -> tuple:
     name, cfg, (direction, phase, impulse), seed = task
+    if isinstance(impulse, dict):  # by stance: {"left": N s, "right": N s}
+        by_stance = impulse
+        impulse = lambda stance: by_stance[stance]  # noqa: E731
     from bruce_experiments import bench_robustness as br
     from bruce_experiments.inproc import InprocRunner
 
@@ -52,7 +75,7 @@ def _walk(task) -> tuple:
 
     info = {}  # the bench's push walk, with this configuration's nodes
     ok = bool(br.push_survived(direction, phase, impulse, seed=seed, info=info, make_runner=runner))
-    return name, (direction, phase, impulse), seed, ok, info["stance"]
+    return name, (direction, phase), seed, ok, info["stance"]
 
 
 def _plot(result: dict, path: Path) -> None:
@@ -63,7 +86,9 @@ def _plot(result: dict, path: Path) -> None:
     import numpy as np
 
     names = list(result["configs"])
-    labels = [f"{d:g} deg\n{ph:g}\n{imp:g} N s" for d, ph, imp in result["cells"]]
+    fraction = result.get("lipm_fraction")
+    labels = [f"{d:g} deg\n{ph:g}" + ("" if isinstance(imp, dict) else f"\n{imp:g} N s")
+              for d, ph, imp in result["cells"]]
     x = np.arange(len(labels))
     width = 0.8 / len(names)
     fig, ax = plt.subplots(figsize=PLOT_SIZE_IN)
@@ -75,8 +100,9 @@ def _plot(result: dict, path: Path) -> None:
     ax.set_xticks(x, labels, fontsize=7)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("survived (share of seeds)")
+    what = f"{fraction:g} x the LIPM bound of the stance" if fraction is not None else "impulse"
     ax.set_title(f"push survival over seeds {result['seeds'][0]}-{result['seeds'][-1]} (in-process, noise on; "
-                 "direction, phase of the step, impulse)", fontsize=9)
+                 f"direction, phase of the step, {what})", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=PLOT_DPI)
@@ -90,13 +116,24 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)))
     ap.add_argument("--config", action="append", default=[], metavar="NAME=JSON",
                     help='a configuration: NAME={"planner": {...}, "wbc": {...}} (parameter overrides)')
+    ap.add_argument("--lipm-fraction", type=float, default=None, metavar="F",
+                    help="push the bench's 40 cells with F x the LIPM bound of the pushed step's stance")
     a = ap.parse_args(argv)
+    cells = CELLS
+    if a.lipm_fraction is not None:
+        from bruce_experiments import bench_robustness as br
+
+        t = time.monotonic()
+        lipm = _lipm_bounds(a.lipm_fraction, a.workers)
+        cells = tuple((d, float(ph), {st: round(lipm[(d, float(ph), st)], 4) for st in ("left", "right")})
+                      for d in br.directions_deg(8) for ph in br.PHASES)
+        print(f"  LIPM bounds of 40 cells x 2 stances in {time.monotonic() - t:.0f} s", flush=True)
     configs = {"defaults": {}} if not a.config else {}
     for c in a.config:
         name, _, text = c.partition("=")
         configs[name] = json.loads(text)
     seeds = _seeds(a.seeds)
-    tasks = [(n, cfg, cell, s) for n, cfg in configs.items() for cell in CELLS for s in seeds]
+    tasks = [(n, cfg, cell, s) for n, cfg in configs.items() for cell in cells for s in seeds]
     a.out.mkdir(parents=True, exist_ok=True)
     t0, done, survived, stances = time.monotonic(), 0, {}, {}
     with ProcessPoolExecutor(max_workers=a.workers) as pool:
@@ -106,25 +143,27 @@ def main(argv=None) -> int:
             done += 1
             if done % 20 == 0 or done == len(tasks):
                 print(f"  {done} of {len(tasks)} walks, {time.monotonic() - t0:.0f} s", flush=True)
-    result = {"seeds": seeds, "cells": [list(c) for c in CELLS], "wall_s": round(time.monotonic() - t0, 1),
-              "configs": {}}
+    result = {"seeds": seeds, "cells": [list(c) for c in cells], "lipm_fraction": a.lipm_fraction,
+              "wall_s": round(time.monotonic() - t0, 1), "configs": {}}
     for name, cfg in configs.items():
-        cells = [{"direction_deg": d, "phase": ph, "impulse_Ns": imp, "seeds": len(seeds),
-                  "survived": sum(survived[(name, (d, ph, imp), s)] for s in seeds),
-                  "fell_seeds": [s for s in seeds if not survived[(name, (d, ph, imp), s)]]} for d, ph, imp in CELLS]
+        rows = [{"direction_deg": d, "phase": ph, "impulse_Ns": imp, "seeds": len(seeds),
+                 "survived": sum(survived[(name, (d, ph), s)] for s in seeds),
+                 "fell_seeds": [s for s in seeds if not survived[(name, (d, ph), s)]]} for d, ph, imp in cells]
         side = {s: stances[(name, s)] for s in seeds}
         by_side = {st: {"seeds": [s for s in seeds if side[s] == st],
-                        "survived": sum(survived[(name, c, s)] for c in CELLS for s in seeds if side[s] == st),
-                        "walks": len(CELLS) * sum(side[s] == st for s in seeds)} for st in ("left", "right")}
-        result["configs"][name] = {"overrides": cfg, "cells": cells, "walks": len(CELLS) * len(seeds),
-                                   "survived": sum(c["survived"] for c in cells), "by_stance": by_side}
+                        "survived": sum(survived[(name, c[:2], s)] for c in cells for s in seeds if side[s] == st),
+                        "walks": len(cells) * sum(side[s] == st for s in seeds)} for st in ("left", "right")}
+        result["configs"][name] = {"overrides": cfg, "cells": rows, "walks": len(cells) * len(seeds),
+                                   "survived": sum(c["survived"] for c in rows), "by_stance": by_side,
+                                   "cells_all_seeds": sum(c["survived"] == len(seeds) for c in rows),
+                                   "cells_most_seeds": sum(2 * c["survived"] > len(seeds) for c in rows)}
     (a.out / "push_seeds.json").write_text(json.dumps(result, indent=1))
     _plot(result, a.out / "push_seeds.png")
     for name, r in result["configs"].items():
         sides = ", ".join(f"{st} stance {v['survived']} of {v['walks']}" for st, v in r["by_stance"].items())
         print(f"push seeds: {name}: {r['survived']} of {r['walks']} walks survived "
-              f"({100.0 * r['survived'] / r['walks']:.0f} %; {sides}; {len(CELLS)} cells x seeds {a.seeds}; "
-              "in-process)")
+              f"({100.0 * r['survived'] / r['walks']:.0f} %; {sides}; {len(cells)} cells x seeds {a.seeds}; "
+              f"cells survived on every seed {r['cells_all_seeds']}, on most {r['cells_most_seeds']}; in-process)")
     return 0
 
 

@@ -324,3 +324,18 @@ def test_a_push_moves_the_lipm_walkers_dcm_by_the_closed_form(push_duration):
         bound = [max_recoverable_impulse(p, z, (1.0, 0.0), t_push=t0, duration=3.0, cmd=(0.3, 0.0, 0.0),
                                          push_duration=dur) for dur in (0.0, d)]
         assert bound[1] > 1.1 * bound[0], bound
+
+
+def test_the_push_benchs_lipm_bound_is_that_of_the_robots_pushed_stance():
+    """A world direction pushes towards the stance foot in one stance and away from it in the other, so the robot's
+    push cell is compared with the LIPM walker pushed in the same stance. The walker is mirror-symmetric: its
+    left-stance bound of a direction is its right-stance bound of the mirrored direction (computed here, not
+    assumed), and late in a step the stance changes a sideways bound by far more than the bisection's resolution."""
+    from bruce_experiments import bench_robustness as br
+
+    z, tol = 0.36, br.LIPM_TOL
+    left = br.lipm_bound(90.0, 0.8, z, tol, stance="left")
+    assert left == pytest.approx(br.lipm_bound(270.0, 0.8, z, tol, stance="right"), abs=tol)
+    assert left > br.lipm_bound(90.0, 0.8, z, tol, stance="right") + 4 * tol  # left towards the swing side: easier
+    with pytest.raises(ValueError, match="stance"):
+        br.lipm_bound(90.0, 0.8, z, tol, stance="both")

@@ -82,6 +82,10 @@ def test_small_push_grid_gives_identical_results_with_1_and_2_workers(tmp_path):
     for p in one["pushes"]:
         assert 0.0 <= p["impulse_Ns"] <= bench_robustness.IMPULSE_HI
         assert p["lipm_bound_Ns"] > 0 and p["ratio"] == pytest.approx(p["impulse_Ns"] / p["lipm_bound_Ns"])
+        assert p["stance"] in ("left", "right")  # the seed's pushed step, and the LIPM bound of that stance
+        assert p["lipm_bound_Ns"] == bench_robustness.lipm_bound(p["direction_deg"], p["phase"],
+                                                                 bench_robustness.com_height(),
+                                                                 SHORT_PUSH["lipm_tol"], p["stance"])
     png = tmp_path / "w2" / bench_robustness.HEATMAP_FILE
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "| 180 deg |" in (tmp_path / "w2" / "robustness.md").read_text()
@@ -251,3 +255,14 @@ def test_ctrl_c_stops_the_workers_and_leaves_no_process_behind(tmp_path, target)
     out = (tmp_path / "driver.log").read_text()
     assert proc.returncode == sweep.EXIT_INTERRUPTED, out
     wait_until(lambda: not _alive(tree), GONE_TIMEOUT_S, f"the driver's processes {_alive(tree)} to be gone")
+
+
+def test_a_push_can_be_scaled_to_the_pushed_steps_stance():
+    """push_survived takes the impulse as a function of the pushed step's stance (scripts/push_seeds.py pushes a
+    fraction of the LIPM bound of that stance): it is asked once, with the stance the walk reports."""
+    asked, info = [], {}
+    ok = bench_robustness.push_survived(0.0, 0.2, lambda stance: asked.append(stance) or 0.5, seed=0, info=info,
+                                        walk_from_s=SHORT_PUSH["walk_from_s"], push_after_s=SHORT_PUSH["push_after_s"],
+                                        recover_s=SHORT_PUSH["recover_s"])
+    assert ok  # 0.5 N s forward while walking forward
+    assert asked == [info["stance"]] and info["impulse_Ns"] == 0.5

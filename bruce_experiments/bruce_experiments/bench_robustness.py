@@ -35,7 +35,8 @@ SLATS_DURATION_S, SLATS_SEED = 6.0, 1
 SPEED_DURATION_S = 11.0  # 1 s standing + 10 s held
 MASS_DURATION_S = 6.0
 LIPM_HI, LIPM_TOL = 20.0, 0.05  # [N s] the LIPM bisection's upper end and resolution
-LIPM_STEPS_BEFORE_PUSH = 4  # undisturbed nominal steps (of exactly T_nom) before the LIPM push
+LIPM_STEPS_BEFORE_PUSH = 4  # undisturbed nominal steps (of exactly T_nom) before the LIPM push (right stance)
+LIPM_FIRST_STEP = {"right": 0, "left": 1}  # the LIPM walker starts on its right foot: a left-stance push a step later
 LIPM_AFTER_S = 3.0
 LADDERS = {"forward": [(v, 0.0, 0.0) for v in (0.3, 0.4, 0.5)], "backward": [(-v, 0.0, 0.0) for v in (0.2, 0.3)],
            "lateral": [(0.0, v, 0.0) for v in (0.1, 0.15, 0.2)], "yaw": [(0.0, 0.0, w) for w in (0.5, 0.75, 1.0)]}
@@ -55,7 +56,7 @@ def _runner(**sim):
     return InprocRunner(sim_overrides={"sensor_noise": True, **sim})
 
 
-def push_survived(direction_deg: float, phase: float, impulse: float, seed: int = 0, walk_from_s: float = WALK_FROM_S,
+def push_survived(direction_deg: float, phase: float, impulse, seed: int = 0, walk_from_s: float = WALK_FROM_S,
                   push_after_s: float = PUSH_AFTER_S, recover_s: float = RECOVER_S, info: dict | None = None,
                   make_runner=None) -> bool:
     """Walk at 0.3 m/s from walk_from_s; at the first touchdown after push_after_s plus phase x T_nom,
@@ -64,7 +65,9 @@ def push_survived(direction_deg: float, phase: float, impulse: float, seed: int 
     the one the DCM is farther from, so the sensor noise's seed decides it (seed 0: left). The robot is
     mirror-symmetric: one stance side over all directions covers every push, but a direction pushes a
     different way on the other side (90 deg, left: towards the stance foot in left stance). ``make_runner``
-    (optional): builds the in-process runner from the sim's overrides (other nodes' parameters)."""
+    (optional): builds the in-process runner from the sim's overrides (other nodes' parameters). ``impulse`` may be a
+    function of the pushed step's stance ("left" / "right") instead of a number: a push scaled to the LIPM bound of
+    that stance (the seed decides the stance)."""
     r = (make_runner or _runner)(seed=seed)
     r.run_until(walk_from_s)
     r.set_command(WALK_SPEED, 0.0, 0.0)
@@ -73,10 +76,15 @@ def push_survived(direction_deg: float, phase: float, impulse: float, seed: int 
     n0 = r.planner.step_count
     while r.planner.step_count == n0 and not r.log.fell:
         r.tick()
-    if info is not None:
-        from bruce_planner.core import LEFT
+    from bruce_planner.core import LEFT
 
-        info["stance"] = "left" if r.planner.stance == LEFT else "right"
+    stance = "left" if r.planner.stance == LEFT else "right"
+    if info is not None:
+        info["stance"] = stance
+    if callable(impulse):
+        impulse = impulse(stance)
+        if info is not None:
+            info["impulse_Ns"] = impulse
     t_push = r.sim.time + phase * r.planner.p.t_nom
     f = impulse / PUSH_DURATION
     a = math.radians(direction_deg)
@@ -99,10 +107,19 @@ def bisect(fn, lo: float, hi: float, iters: int) -> float:
 def push_cell(direction_deg: float, phase: float, iters: int, hi: float = IMPULSE_HI, seed: int = 0,
               walk_from_s: float = WALK_FROM_S, push_after_s: float = PUSH_AFTER_S,
               recover_s: float = RECOVER_S) -> dict:
-    """One push-grid cell (a sweep task): the bisection of the recoverable impulse, a chain of walks."""
-    got = bisect(lambda x: push_survived(direction_deg, phase, x, seed, walk_from_s, push_after_s, recover_s),
-                 0.0, hi, iters)
-    return {"direction_deg": direction_deg, "phase": phase, "impulse_Ns": got}
+    """One push-grid cell (a sweep task): the bisection of the recoverable impulse, a chain of walks, and the stance
+    foot of the pushed step (the seed decides it, not the push: every walk of the chain reports the same one)."""
+    stances = set()
+
+    def survived(x: float) -> bool:
+        info = {}
+        ok = push_survived(direction_deg, phase, x, seed, walk_from_s, push_after_s, recover_s, info=info)
+        stances.add(info["stance"])
+        return ok
+
+    got = bisect(survived, 0.0, hi, iters)
+    stance = stances.pop() if len(stances) == 1 else None  # None: the walks disagreed (no LIPM bound to compare)
+    return {"direction_deg": direction_deg, "phase": phase, "impulse_Ns": got, "stance": stance}
 
 
 def com_height() -> float:
@@ -113,14 +130,22 @@ def com_height() -> float:
     return load_node_params(WBC, WBC_PARAMS).stand_com_height
 
 
-def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> float:
+def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL,
+               stance: str = "right") -> float:
+    """The LIPM walker's largest recoverable push in a step on the ``stance`` foot ("left" / "right"). The robot's
+    bound must be the one of its own pushed step's stance: a world direction pushes towards the stance foot on one
+    side and away from it on the other (90 deg late in a step: 1.29 N s in right stance, 1.68 in left)."""
     from bruce_common.params import load_node_params
     from bruce_planner.config import NODE_NAME, PLANNER_PARAMS
     from bruce_planner.lipm import max_recoverable_impulse
 
+    if stance not in LIPM_FIRST_STEP:
+        raise ValueError(f"stance must be 'left' or 'right', not {stance!r}")
     p = load_node_params(NODE_NAME, PLANNER_PARAMS)
     a = math.radians(direction_deg)
-    t_push = LIPM_STEPS_BEFORE_PUSH * p.t_nom + phase * p.t_nom  # nominal steps last exactly T_nom
+    # the walker starts on its right foot and its nominal steps last exactly T_nom: a left-stance push one step later
+    steps = LIPM_STEPS_BEFORE_PUSH + LIPM_FIRST_STEP[stance]
+    t_push = steps * p.t_nom + phase * p.t_nom
     # the robot's push: the same impulse as a constant force over PUSH_DURATION (an instantaneous impulse is a
     # harder push for the LIPM at the start of a step and an easier one late in it, where a 0.1 s push runs past
     # the planner's adaptation cutoff into the next step: the bound compared with the robot's must be the same push)
@@ -129,10 +154,11 @@ def lipm_bound(direction_deg: float, phase: float, com_height: float, tol: float
                                    push_duration=PUSH_DURATION)
 
 
-def lipm_cell(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL) -> dict:
+def lipm_cell(direction_deg: float, phase: float, com_height: float, tol: float = LIPM_TOL,
+              stance: str = "right") -> dict:
     """One LIPM bound (a sweep task)."""
-    return {"direction_deg": direction_deg, "phase": phase,
-            "lipm_bound_Ns": lipm_bound(direction_deg, phase, com_height, tol)}
+    return {"direction_deg": direction_deg, "phase": phase, "stance": stance,
+            "lipm_bound_Ns": lipm_bound(direction_deg, phase, com_height, tol, stance)}
 
 
 def walks(duration: float, cmd, **sim) -> bool:
@@ -159,13 +185,13 @@ def directions_deg(directions: int) -> list[float]:
 
 
 def lipm_table(directions: int = 8, phases=PHASES, height: float | None = None, workers: int | None = None,
-               address: str | None = None, tol: float = LIPM_TOL) -> list[dict]:
-    """The LIPM bound per direction and phase, one sweep task each."""
+               address: str | None = None, tol: float = LIPM_TOL, stance: str = "right") -> list[dict]:
+    """The LIPM bound per direction and phase in a ``stance`` step, one sweep task each."""
     from . import sweep
 
     h = com_height() if height is None else height
-    cells = [{"direction_deg": d, "phase": float(ph), "com_height": h, "tol": tol} for d in directions_deg(directions)
-             for ph in phases]
+    cells = [{"direction_deg": d, "phase": float(ph), "com_height": h, "tol": tol, "stance": stance}
+             for d in directions_deg(directions) for ph in phases]
     results = sweep.run(lipm_cell, cells, workers=workers, address=address, setup=(), label="LIPM bounds")
     return [r.value if r.ok else {**r.params, "lipm_bound_Ns": None, "error": r.error} for r in results]
 
@@ -215,13 +241,17 @@ def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: f
     if "mass" in parts:
         tasks += [sweep.Task(walk_cell, {"duration": MASS_DURATION_S, "cmd": [WALK_SPEED, 0.0, 0.0], "mass_scale": k},
                              "mass") for k in MASS_LADDER]
-    tasks += [sweep.Task(lipm_cell, {"direction_deg": d, "phase": ph, "com_height": height, "tol": lipm_tol}, "lipm")
-              for d, ph in grid]
 
     with sweep.Engine(workers, address, setup=(sweep.WARM_UP,), progress=progress) as eng:
-        say(f"{len(tasks)} tasks on {eng.n_workers} worker(s) ({'cluster ' + address if address else 'local'}); "
-            f"engine up in {eng.startup_s:.1f} s")
+        say(f"{len(tasks)} tasks on {eng.n_workers} worker(s) ({'cluster ' + address if address else 'local'}), "
+            f"then {len(grid)} LIPM bounds; engine up in {eng.startup_s:.1f} s")
         results = eng.run(tasks, label="bench robustness")
+        # the LIPM bound of each push cell in the stance of the robot's pushed step, which its walks report
+        pushed = {(r.params["direction_deg"], r.params["phase"]): (r.value["stance"] if r.ok else None)
+                  for r in results if r.label == "push"}
+        lipm = [sweep.Task(lipm_cell, {"direction_deg": d, "phase": ph, "com_height": height, "tol": lipm_tol,
+                                       "stance": st}, "lipm") for (d, ph), st in pushed.items() if st is not None]
+        results += eng.run(lipm, label="LIPM bounds") if lipm else []
         res |= {"engine": sweep.ENGINE, "workers": eng.n_workers, "address": address,
                 "engine_startup_s": round(eng.startup_s, 2)}
     by = {}
@@ -233,9 +263,10 @@ def run(out_dir: Path, directions: int = 8, phases=PHASES, iters: int = 5, hi: f
         d, ph = r.params["direction_deg"], r.params["phase"]
         got, bound = (r.value["impulse_Ns"] if r.ok else None), bounds.get((d, ph))
         ratio = got / bound if (got is not None and bound) else None
-        res["pushes"].append({"direction_deg": d, "phase": ph, "impulse_Ns": got, "lipm_bound_Ns": bound,
-                              "ratio": ratio})
-        say(f"push {d:5.1f} deg at phase {ph:.1f}: {_fmt(got)} N s (LIPM {_fmt(bound)} N s)")
+        stance = r.value["stance"] if r.ok else None
+        res["pushes"].append({"direction_deg": d, "phase": ph, "impulse_Ns": got, "stance": stance,
+                              "lipm_bound_Ns": bound, "ratio": ratio})
+        say(f"push {d:5.1f} deg at phase {ph:.1f} ({stance} stance): {_fmt(got)} N s (LIPM {_fmt(bound)} N s)")
     if "slats" in parts:
         r = by["slats"][0]
         res["slats_max_height_m"] = r.value["slats_max_height_m"] if r.ok else None
@@ -282,8 +313,10 @@ def table(res: dict) -> str:
             row = [f"{_fmt(cell[(d, ph)]['impulse_Ns'])} ({_fmt(cell[(d, ph)]['lipm_bound_Ns'])})" for ph in phases]
             lines.append(f"| {d:.0f} deg | " + " | ".join(row) + " |")
         lines.append("")
+        stances = sorted({str(p.get("stance")) for p in res["pushes"]})
         lines.append("Largest recoverable 0.1 s push impulse [N s] walking at 0.3 m/s (the LIPM bound with the same "
-                     "planner in brackets); 0 deg = forward, 90 deg = left.")
+                     f"planner in the same stance in brackets; the pushed step's stance: {', '.join(stances)}); "
+                     "0 deg = forward, 90 deg = left.")
     got = [p["impulse_Ns"] for p in res["pushes"] if p["impulse_Ns"] is not None]
     worst = min(got) if got else math.nan
     slats = res.get("slats_max_height_m")
