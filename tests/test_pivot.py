@@ -33,7 +33,8 @@ def test_the_planner_measures_the_stance_point_at_the_pivot(yaw):
     soles = PlannerTick(base.replace(foothold_cop_offset=0.0), robot).feet(s)
     pivots = PlannerTick(base.replace(foothold_cop_offset=0.012), robot).feet(s)
     for side in (LEFT, RIGHT):
-        np.testing.assert_allclose(soles[side] - pivots[side], [0.012 * c, 0.012 * sn, 0.0], atol=1e-12)
+        # along the foot, which faces the heading at the stand posture (to 1e-9 rad: the model's rounding)
+        np.testing.assert_allclose(soles[side] - pivots[side], [0.012 * c, 0.012 * sn, 0.0], atol=1e-10)
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.012])
@@ -57,3 +58,26 @@ def test_walking_the_wbc_centre_of_pressure_against_the_planned_foothold(offset)
     zero = Scenario(duration=6.0, commands=[(0.0, 0.0, 0.0, 0.0)], seed=0)
     drift = metrics(zero, run_inproc(zero, wbc_overrides=over, planner_overrides=uncal))["mean_velocity"][0]
     assert (drift > 0.03) if offset == 0.0 else (abs(drift) < 0.02), drift
+
+
+def test_the_pivot_lies_along_the_foots_own_yaw_not_the_bodys_heading():
+    """While turning the body yaws over the stance foot: the pivot stays on the foot, behind its sole centre along
+    the heel-to-toe direction. A left hip yawed by 0.3 rad turns the left foot, not the right one."""
+    base = load_node_params(NODE_NAME, PLANNER_PARAMS)
+    robot = desc.default_model()
+    s = RobotStateData()
+    q = robot.stand_qpos
+    s.base_pos = q[0:3].copy()
+    s.base_rot = np.eye(3)
+    s.q = q[7:].copy()
+    s.q[desc.JOINT_NAMES.index("hip_yaw_l")] += 0.3
+    tick = PlannerTick(base.replace(foothold_cop_offset=0.012), robot)
+    pivots = tick.feet(s)
+    soles = PlannerTick(base.replace(foothold_cop_offset=0.0), robot).feet(s)
+    oMf = tick.data.oMf
+    for side, expected in ((LEFT, 0.3), (RIGHT, 0.0)):
+        toe, heel = (oMf[f].translation for f in tick.toe_heel[side])
+        yaw = desc.foot_yaw(toe, heel)
+        assert yaw == pytest.approx(expected, abs=0.02)  # the hip yaw turns that foot (the leg's pitch, a little)
+        np.testing.assert_allclose(soles[side] - pivots[side], [0.012 * math.cos(yaw), 0.012 * math.sin(yaw), 0.0],
+                                   atol=1e-12)

@@ -180,9 +180,14 @@ def default_model() -> RobotModel:
     return _DEFAULT
 
 
+def foot_yaw(toe: np.ndarray, heel: np.ndarray) -> float:
+    """The yaw [rad] a foot faces: the direction from its heel contact point to its toe contact point."""
+    return math.atan2(float(toe[1]) - float(heel[1]), float(toe[0]) - float(heel[0]))
+
+
 def sole_pivot(sole: np.ndarray, heading: float, offset: float) -> np.ndarray:
-    """The LIPM's pivot of a foot: ``offset`` behind the sole centre ``sole`` (3,) along the walking heading
-    [rad] (the feet face it: the swing foot's yaw follows it)."""
+    """The LIPM's pivot of a foot: ``offset`` behind the sole centre ``sole`` (3,) along ``heading`` [rad], the
+    yaw the foot faces (foot_yaw): the pivot stays on the foot while the body turns over it."""
     p = np.array(sole, dtype=float)
     p[0] -= offset * math.cos(heading)
     p[1] -= offset * math.sin(heading)

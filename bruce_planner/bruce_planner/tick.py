@@ -30,6 +30,8 @@ class PlannerTick:
         robot = robot or desc.default_model()
         self.model, self.data = robot.pin_model, robot.pin_data()
         self.sole = {LEFT: robot.frame_id(desc.SOLE_FRAMES["l"]), RIGHT: robot.frame_id(desc.SOLE_FRAMES["r"])}
+        self.toe_heel = {side: tuple(robot.frame_id(f) for f in desc.CONTACT_FRAMES[s])
+                         for side, s in ((LEFT, "l"), (RIGHT, "r"))}
         self._q = pin.neutral(self.model)
         self.period = 1.0 / p.replan_rate_hz
         self.lipm = DragLipm(p.lipm_drag)
@@ -41,16 +43,20 @@ class PlannerTick:
         return t - self.last_t >= self.period - REPLAN_TOLERANCE_S
 
     def feet(self, s) -> dict:
-        """The feet's pivots {LEFT, RIGHT} (foothold_cop_offset behind the sole centres), world frame, from the
-        estimated base pose and joints."""
+        """The feet's pivots {LEFT, RIGHT} (foothold_cop_offset behind the sole centres along each foot's own yaw),
+        world frame, from the estimated base pose and joints."""
         q = self._q
         q[0:3] = s.base_pos
         w, x, y, z = s.base_quat_wxyz
         q[3], q[4], q[5], q[6] = x, y, z, w
         q[7:] = s.q
         pin.framesForwardKinematics(self.model, self.data, q)
-        off, h = self.p.foothold_cop_offset, s.heading
-        return {side: desc.sole_pivot(self.data.oMf[fid].translation, h, off) for side, fid in self.sole.items()}
+        off, oMf = self.p.foothold_cop_offset, self.data.oMf
+        if off == 0.0:
+            return {side: oMf[fid].translation.copy() for side, fid in self.sole.items()}
+        return {side: desc.sole_pivot(oMf[fid].translation, desc.foot_yaw(oMf[self.toe_heel[side][0]].translation,
+                                                                        oMf[self.toe_heel[side][1]].translation), off)
+                for side, fid in self.sole.items()}
 
     def tick(self, s, walking: bool) -> Plan | None:
         """One replan at the state's time ``s.time``; None while the controller is not walking."""

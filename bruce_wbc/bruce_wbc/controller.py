@@ -317,8 +317,9 @@ class Controller:
         plan = self.plan
         landed = "r" if SIDE[plan.stance] == "l" else "l"
         # the new stance point is the landed foot's pivot, as the planner measures it
-        sole = desc.sole_pivot(self.core.data.oMf[self.sole_ids[landed]].translation, s.heading,
-                               self.p.foothold_cop_offset)
+        oMf, j = self.core.data.oMf, 0 if landed == "l" else 2  # contact ids: l toe, l heel, r toe, r heel
+        yaw = desc.foot_yaw(oMf[self.core.contact_ids[j]].translation, oMf[self.core.contact_ids[j + 1]].translation)
+        sole = desc.sole_pivot(oMf[self.sole_ids[landed]].translation, yaw, self.p.foothold_cop_offset)
         self.plan = dataclasses.replace(
             plan, stance=next(k for k, v in SIDE.items() if v == landed), phase_start=t, elapsed=0.0,
             duration=self.p.stop_step_duration_s, stance_foot=sole, footholds=np.array(plan.footholds, dtype=float),
