@@ -47,18 +47,13 @@ def _lipm_bounds(fraction: float, workers: int) -> dict:
     """(direction, phase, stance) -> fraction x the LIPM walker's bound, for the bench's grid and both stances."""
     from bruce_experiments import bench_robustness as br
 
-    keys = [(d, float(ph), st) for d in br.directions_deg(8) for ph in br.PHASES for st in ("left", "right")]
-    h = br.com_height()
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        bounds = list(pool.map(_lipm_bound, [(d, ph, h, st) for d, ph, st in keys]))
-    return {k: fraction * b for k, b in zip(keys, bounds)}
-
-
-def _lipm_bound(args) -> float:
-    from bruce_experiments import bench_robustness as br
-
-    d, ph, h, st = args
-    return br.lipm_bound(d, ph, h, br.LIPM_TOL, st)
+    out = {}
+    for st in ("left", "right"):
+        for c in br.lipm_table(workers=workers, stance=st):
+            if c["lipm_bound_Ns"] is None:
+                raise RuntimeError(f"LIPM bound failed: {c}")
+            out[(c["direction_deg"], c["phase"], st)] = fraction * c["lipm_bound_Ns"]
+    return out
 
 
 def _walk(task) -> tuple:
