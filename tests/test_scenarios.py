@@ -10,6 +10,9 @@ from bruce_experiments.scenario import Push, Scenario, metrics, plot_fig4, run_g
 
 VEL_TOL = 0.05  # [m/s] after calibration (issue 7)
 YAW_TOL = 0.05  # [rad/s] (measured mean over the seeds <= 0.018, one run <= 0.04)
+# turning in place: the sideways drift, mean over the seeds (session 14: 0.015 m/s at 0.5 rad/s; 0.039 before the
+# swing foot's yaw had its own trajectory, with its rate, for the QP and the leg IK)
+TURN_VEL_TOL = 0.03  # [m/s]
 SEEDS = (0, 1, 2)  # sensor-noise seeds a chaotic closed-loop run is decided over
 
 
@@ -29,7 +32,7 @@ def test_omnidirectional_walking_tracks_the_command(cmd):
         v = m["mean_velocity"]
         errs.append((math.hypot(v[0] - cmd[0], v[1] - cmd[1]), abs(v[2] - cmd[2])))
     vel, yaw = (sum(e[k] for e in errs) / len(errs) for k in (0, 1))
-    assert vel < VEL_TOL and yaw < YAW_TOL, errs
+    assert vel < (TURN_VEL_TOL if cmd[:2] == (0.0, 0.0) else VEL_TOL) and yaw < YAW_TOL, errs
 
 
 @pytest.fixture(scope="module", params=SEEDS)

@@ -123,3 +123,31 @@ def test_the_late_descent_speeds_up_from_the_landing_speed_continuously():
     # a 2 cm step down is found in 34 ms, against 80 ms at the landing speed
     t_found = ts[np.argmax(z < -0.02)] - 1.22
     assert 0.030 < t_found < 0.038
+
+
+def test_the_foot_yaw_goes_from_its_lift_off_yaw_at_rest_to_the_landing_yaw_at_rest_continuously():
+    """The yaw channel: from the foot's own yaw at lift-off (at rest) to the landing yaw at T* (at rest), continuous
+    up to the acceleration when the landing yaw or T* changes, the target taken within half a turn of the reference
+    (a yaw across +-pi turns the short way), held after T*."""
+    s = make()
+    s.start(0.0, np.array([0.0, 0.07, 0.0]), yaw=3.0)
+    s.update_plan(0.0, (0.1, 0.08), 0.22, 0.0, target_yaw=3.2 - 2 * np.pi)  # 0.2 rad on, across pi
+    y, r, a = s.evaluate_yaw(0.0)
+    assert (y, r, a) == pytest.approx((3.0, 0.0, 0.0), abs=1e-12)
+    assert s.evaluate_yaw(0.11)[0] == pytest.approx(3.1, abs=1e-9)  # a quintic's midpoint: halfway
+    for t, target, t_end in ((0.05, 3.25, 0.20), (0.12, 3.1, 0.25)):
+        before = s.evaluate_yaw(t)
+        s.update_plan(t, (0.1, 0.08), t_end, 0.0, target_yaw=target)
+        assert s.evaluate_yaw(t) == pytest.approx(before, abs=1e-9)
+    assert s.evaluate_yaw(0.25) == pytest.approx((3.1, 0.0, 0.0), abs=1e-9)
+    assert s.evaluate_yaw(0.3) == pytest.approx((3.1, 0.0, 0.0), abs=1e-12)
+    coeffs = s._yaw
+    s.update_plan(0.2, (0.1, 0.08), 0.25, 0.0, target_yaw=3.1)
+    assert s._yaw is coeffs  # unchanged: not regenerated
+
+
+def test_without_a_yaw_channel_the_swing_has_no_yaw_reference():
+    s = make()
+    s.start(0.0, np.array([0.0, 0.07, 0.0]))
+    s.update_plan(0.0, (0.1, 0.08), 0.22, 0.0, target_yaw=0.3)
+    assert s.evaluate_yaw(0.1) is None

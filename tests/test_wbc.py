@@ -135,9 +135,9 @@ def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently()
     c_ref, v_ref, a_ff = wbc.com + rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3), rng.normal(0, 0.5, 3)
     torso_ref = pin.rpy.rpyToMatrix(0.05, -0.04, 0.3)
     sw_p, sw_v, sw_a = rng.normal(0, 0.05, 3) + wbc.pos_ankle["r"], rng.normal(0, 0.2, 3), rng.normal(0, 1.0, 3)
-    yaw = 0.25
+    yaw, yaw_rate, yaw_acc = 0.25, 0.7, -3.0  # the swing foot's yaw reference, its rate and acceleration
     ref = WbcReference(c_ref, v_ref, torso_ref, {"l": True, "r": False}, {"r": (sw_p, sw_v, sw_a)}, {"r": yaw},
-                       a_ff)
+                       a_ff, {"r": (yaw_rate, yaw_acc)})
     got = {name: a for name, _J, _d, a, _w in wbc.tasks(ref)}
     m, d, q, v = wbc.model, wbc.model.createData(), wbc.q, wbc.v
     pin.forwardKinematics(m, d, q, v)
@@ -162,8 +162,10 @@ def test_every_tasks_desired_acceleration_is_its_pd_law_computed_independently()
         - np.asarray(t.torso.kd) * frame_vel(wbc.base_id).angular,
         "swing_r": sw_a + np.asarray(t.swing.kp) * (sw_p - d.oMf[wbc.ankle_ids["r"]].translation)
         + np.asarray(t.swing.kd) * (sw_v - frame_vel(wbc.ankle_ids["r"]).linear),
-        "swing_orientation_r": np.asarray(t.swing_orientation.kp) * (H.T @ R_ankle @ pin.log3(R_ankle.T @ target))
-        - np.asarray(t.swing_orientation.kd) * (H.T @ frame_vel(wbc.ankle_ids["r"]).angular),
+        "swing_orientation_r": np.array([0.0, 0.0, yaw_acc])
+        + np.asarray(t.swing_orientation.kp) * (H.T @ R_ankle @ pin.log3(R_ankle.T @ target))
+        + np.asarray(t.swing_orientation.kd) * (np.array([0.0, 0.0, yaw_rate])
+                                                - H.T @ frame_vel(wbc.ankle_ids["r"]).angular),
         "contact_0": np.zeros(3), "contact_1": np.zeros(3),  # the left (stance) foot's toe and heel: held still
     }
     task_of = {"swing_r": "swing", "swing_orientation_r": "swing_orientation", "contact_0": "contact",

@@ -57,7 +57,7 @@ class Controller:
         self.core = WholeBodyController(p, robot)
         self.robot = self.core.robot
         self.machine = modes.ModeMachine(p)
-        self.walking_ref = WalkingReference(p, self.core.sole_to_ankle)
+        self.walking_ref = WalkingReference(p, self.core.sole_to_ankle, self.core.robot_foot_offset)
         self.ik = LegIK(self.core.model, self.core.ankle_ids, self.core.robot_foot_offset)
         n = desc.N_JOINTS
         self._idle = ActuatorCommand(MODE_DIRECT_FORCE, self.robot.stand_joint_positions, np.zeros(n), np.zeros(n),
@@ -259,14 +259,16 @@ class Controller:
         c, s = math.cos(heading), math.sin(heading)
         vx, vy = float(cmd[0]), float(cmd[1])
         v_cmd = (c * vx - s * vy, s * vx + c * vy)
-        ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com, contact)
+        ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com, contact,
+                                         core.rot_ankle)
         self.stance_dq_ref = None
         if self.p.stance_damping_reference == "plan":
             stance = next(side for side, on in ref.stance.items() if on)
             self.stance_dq_ref = (stance, self.ik.stance_velocity(core.q, stance, np.array([v_cmd[0], v_cmd[1], 0.0]),
                                                                   heading))
         for side, (p_ref, v_ref, _a) in ref.swing_pos.items():  # IK compensation (15)
-            q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading))
+            q_leg, dq_leg = self.ik.solve(core.q, core.v, side, p_ref, v_ref, ref.swing_yaw.get(side, heading),
+                                          ref.swing_yaw_rate.get(side, (0.0, 0.0))[0])
             self.swing_cmd = (side, q_leg, dq_leg)
             d = p_ref - core.pos_ankle[side]
             self.swing_err = math.sqrt(float(d.dot(d)))

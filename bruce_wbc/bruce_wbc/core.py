@@ -43,6 +43,7 @@ GRAVITY = desc.GRAVITY
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CONTACTS = (("l", "toe"), ("l", "heel"), ("r", "toe"), ("r", "heel"))
 _ZERO3 = np.zeros(3)
+_NO_YAW_RATE = (0.0, 0.0)  # a swing yaw reference without its rate and acceleration: at rest
 
 
 @dataclass
@@ -56,6 +57,7 @@ class WbcReference:
     swing_pos: dict = field(default_factory=dict)  # side -> (p, v, a) ankle references (at most one side)
     swing_yaw: dict = field(default_factory=dict)  # side -> yaw of the swing foot [rad]
     com_acc_ff: np.ndarray | None = None  # (3,) feed-forward CoM acceleration (walking: the LIPM's) [m/s^2]
+    swing_yaw_rate: dict = field(default_factory=dict)  # side -> (rate [rad/s], acceleration [rad/s^2]) of swing_yaw
 
 
 @dataclass
@@ -177,6 +179,7 @@ class SwingOrientationTask(Task):
             return
         K.swing_orientation_task(J, drift, a_des, w, c.J_ankle[side], c.drift_ankle[side], c.vel_ankle[side],
                                  c.rot_ankle[side], c.robot_foot_offset, float(ref.swing_yaw.get(side, 0.0)),
+                                 *ref.swing_yaw_rate.get(side, _NO_YAW_RATE),
                                  *self.g)
 
 

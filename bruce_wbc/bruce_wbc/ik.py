@@ -3,7 +3,8 @@
 Damped Newton steps on the five joints of one leg, the base held at its
 estimated pose: the residual is the ankle position (3) and the foot's pitch
 and yaw in the heading frame (2), the five-DoF leg's full task. Returns the
-joint references q_ref and dq_ref = J^-1 (v_ref - base-induced velocity).
+joint references q_ref and dq_ref = J^-1 (v_ref - base-induced velocity), v_ref the ankle's velocity and the
+foot's yaw rate (the leg adds no pitch rate: the foot pitches with the body).
 Pinocchio gives the Jacobian and the placement; the step's arithmetic is in
 bruce_wbc.kernels.
 """
@@ -44,7 +45,8 @@ class LegIK:
         """The ankle rotation of a level foot facing the heading ``yaw``."""
         return yaw_matrix(yaw).dot(self.foot_offset)
 
-    def solve(self, q: np.ndarray, v: np.ndarray, side: str, p_ref: np.ndarray, v_ref: np.ndarray, yaw: float):
+    def solve(self, q: np.ndarray, v: np.ndarray, side: str, p_ref: np.ndarray, v_ref: np.ndarray, yaw: float,
+              yaw_rate: float = 0.0):
         m, d = self.model, self.data
         fid = self.ankle_ids[side]
         col, qi = self.cols[side], self.qidx[side]
@@ -66,7 +68,7 @@ class LegIK:
         self._previous[side] = q_leg
         # velocity reference: the leg joints' share of the ankle velocity
         J = pin.computeFrameJacobian(m, d, qk, fid, LWA)
-        return q_leg.copy(), K.leg_ik_velocity(J, col, v, v_ref, yaw, self.damping)
+        return q_leg.copy(), K.leg_ik_velocity(J, col, v, v_ref, yaw, yaw_rate, self.damping)
 
     def stance_velocity(self, q: np.ndarray, side: str, base_vel: np.ndarray, yaw: float) -> np.ndarray:
         """The stance leg's joint velocities that carry the base at ``base_vel`` (world frame, no rotation) over the
@@ -77,7 +79,7 @@ class LegIK:
         v = np.zeros(m.nv)
         rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()  # the free flyer's v is in the base frame
         v[0:3] = rot.T.dot(base_vel)
-        return K.leg_ik_velocity(J, col, v, np.zeros(3), yaw, self.damping)
+        return K.leg_ik_velocity(J, col, v, np.zeros(3), yaw, 0.0, self.damping)
 
     def reset(self) -> None:
         """Forget the warm starts (a new swing phase)."""

@@ -76,8 +76,10 @@ def swing_position_task(J, drift, a_des, w, J6, drift6, vel6, pos, p_ref, v_ref,
 
 
 @njit(cache=True)
-def swing_orientation_task(J, drift, a_des, w, J6, drift6, vel6, R, foot_offset, yaw, kp, kd, weight):
-    """The swing foot level (pitch) and at the reference yaw, in the heading frame (roll unused)."""
+def swing_orientation_task(J, drift, a_des, w, J6, drift6, vel6, R, foot_offset, yaw, yaw_rate, yaw_acc, kp, kd,
+                           weight):
+    """The swing foot level (pitch) and on the reference yaw (its rate and acceleration too), in the heading frame
+    (roll unused)."""
     Hd = yaw_rotation(yaw)
     target = matmul(Hd, foot_offset)
     e = matvec(Hd.T, matvec(R, log3(matmul(R.T, target))))
@@ -89,6 +91,7 @@ def swing_orientation_task(J, drift, a_des, w, J6, drift6, vel6, R, foot_offset,
         drift[i] = dh[i]
         a_des[i] = kp[i] * e[i] - kd[i] * wh[i]
         w[i] = weight[i]
+    a_des[2] += kd[2] * yaw_rate + yaw_acc
 
 
 @njit(cache=True)
@@ -222,13 +225,21 @@ def leg_ik_step(J6, cols0, R, pos, p_ref, target_rot, yaw, damping, q_leg, lower
 
 
 @njit(cache=True)
-def leg_ik_velocity(J6, cols0, v, v_ref, yaw, damping):
-    """The leg joints' share of the ankle's reference velocity (the base's contribution removed), with the
-    foot's pitch and yaw rates in the heading frame held at zero."""
+def leg_ik_velocity(J6, cols0, v, v_ref, yaw, yaw_rate, damping):
+    """The leg joints' share of the ankle's reference velocity and of the foot's reference yaw rate in the heading
+    frame, the base's contribution removed from both; the leg adds no pitch rate (the foot pitches with the body:
+    the swing foot's pitch is compliant for blind walking, and damping it level in the world instead lost the 2 cm
+    slats on 5 of 10 seeds more, session 14)."""
     Hd = yaw_rotation(yaw)
     Jt = np.empty((5, 5))
     r = np.zeros(5)
     Jang = matmul(Hd.T, J6[3:6, cols0:cols0 + 5])
+    base_ang = np.zeros(3)  # the foot's angular velocity that the base's motion alone gives, world frame
+    for i in range(3):
+        for j in range(6):
+            base_ang[i] += J6[3 + i, j] * v[j]
+    base_h = matvec(Hd.T, base_ang)
+    r[4] = yaw_rate - base_h[2]
     for i in range(3):
         Jt[i, :] = J6[i, cols0:cols0 + 5]
         s = v_ref[i]
@@ -256,7 +267,7 @@ def warm_up() -> None:
     swing_position_task(J[21:24], drift[21:24], a_des[21:24], w[21:24], m6, np.zeros(6), np.zeros(6), e3, e3, e3,
                         e3, e3, e3, e3)
     swing_orientation_task(J[24:27], drift[24:27], a_des[24:27], w[24:27], m6, np.zeros(6), np.zeros(6), m3, m3,
-                           0.1, e3, e3, e3)
+                           0.1, 0.0, 0.0, e3, e3, e3)
     task_off(w[24:27])
     base_state(np.zeros(nv + 1), np.zeros((6, nv)), np.zeros(6), e3, m3, np.zeros(nv - 6), e3, e3)
     foot_points(np.zeros((12, nv)), np.zeros(12), 0, m6, np.zeros(6), np.zeros(6), m3, np.zeros((2, 3)))
@@ -267,5 +278,5 @@ def warm_up() -> None:
     joint_torques(np.zeros(10), np.eye(nv), np.zeros(nv), np.zeros((12, nv)), np.zeros(n), 10.5)
     lim = np.ones(5)
     leg_ik_step(m6, 6, m3, e3, e3, m3, 0.1, 1e-4, np.zeros(5), -lim, lim)
-    leg_ik_velocity(m6, 6, np.zeros(nv), e3, 0.1, 1e-4)
+    leg_ik_velocity(m6, 6, np.zeros(nv), e3, 0.1, 0.0, 1e-4)
     _ = math.pi

@@ -18,11 +18,20 @@ millimetres higher than estimated (a 0.9 deg roll error over a 0.25 m wide step 
 4 mm) brings the contact that much earlier than the planner's T*, and the DCM at
 the touchdown has not diverged as far as the plan assumed (docs/gait.md).
 
+Yaw: a quintic from the foot's yaw at lift-off (at rest) to the landing yaw at T*, at rest there,
+regenerated the same way (``update_plan``'s ``target_yaw``), so that the foot's yaw, its rate and its
+acceleration are one consistent reference for the QP's swing orientation task and the leg IK. A reference
+held at the turning heading instead starts a swing 0.11 rad away from the foot (turning at 0.5 rad/s) and
+asks no rate: its damping then brakes the turning foot, and the leg's joint PD, which the QP does not
+know, pulls it on (docs/gait.md, session 14).
+
 Evaluated every control tick: the per-axis polynomials are tuples of Python
 floats (a numpy call on 2-vectors costs more than the arithmetic).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -86,9 +95,12 @@ class SwingTrajectory:
         self._z_ramp = landing_speed * self._t_ramp + 0.5 * late_descent_accel * self._t_ramp ** 2
         self.active = False
 
-    def start(self, t_start: float, p: np.ndarray, v: np.ndarray | None = None) -> None:
-        """A new swing from the lift-off state of the ankle."""
+    def start(self, t_start: float, p: np.ndarray, v: np.ndarray | None = None, yaw: float | None = None) -> None:
+        """A new swing from the lift-off state of the ankle (and the foot's yaw, at rest: None = no yaw channel)."""
         self.t_start = float(t_start)
+        self._yaw = None  # (t0, coefficients)
+        self.yaw_state = None if yaw is None else (float(yaw), 0.0, 0.0)
+        self.target_yaw = None
         self.ground = float(p[2])
         self._xy = None  # (t0, coefficients x, coefficients y)
         self._z = None  # (t0, coefficients, "up" | "down")
@@ -100,8 +112,11 @@ class SwingTrajectory:
                       (0.0, 0.0, 0.0))
         self.active = True
 
-    def update_plan(self, t: float, target_xy, t_end: float, landing_z: float) -> None:
-        """Regenerate from the current reference state when the foothold or T* changed."""
+    def update_plan(self, t: float, target_xy, t_end: float, landing_z: float, target_yaw: float | None = None) -> None:
+        """Regenerate from the current reference state when the foothold or T* changed (the yaw: when the landing
+        yaw or T* changed; it is taken within half a turn of the current yaw reference)."""
+        if target_yaw is not None and self.yaw_state is not None:
+            self._update_yaw(t, float(target_yaw), float(t_end))
         tx, ty, tz = float(target_xy[0]), float(target_xy[1]), float(landing_z) + self.landing_offset
         old = self.target
         if old is not None and abs(t_end - self.t_end) < 1e-6 and abs(tx - old[0]) <= 1e-6 \
@@ -118,6 +133,24 @@ class SwingTrajectory:
         else:
             self._z = (t, _quintic1(p[2], v[2], a[2], tz, -self.landing_speed, 0.0, remaining), "down")
         self.target, self.t_end = (tx, ty, tz), float(t_end)
+
+    def _update_yaw(self, t: float, target: float, t_end: float) -> None:
+        old, t_old = self.target_yaw, (self.t_end if self.target is not None else None)
+        y, r, a = self.evaluate_yaw(t) if self._yaw is not None else self.yaw_state
+        target = y + math.remainder(target - y, math.tau)
+        if old is not None and abs(target - old) <= 1e-6 and t_old is not None and abs(t_end - t_old) < 1e-6:
+            return
+        self._yaw = (t, _quintic1(y, r, a, target, 0.0, 0.0, max(t_end - t, MIN_REMAINING_S)), t_end)
+        self.target_yaw = target
+
+    def evaluate_yaw(self, t: float) -> tuple | None:
+        """(yaw, yaw rate, yaw acceleration) of the foot's reference at time t; None without a yaw channel."""
+        if self._yaw is None:
+            return self.yaw_state
+        t0, c, t_end = self._yaw
+        if t > t_end:
+            return self.target_yaw, 0.0, 0.0
+        return _eval1(c, t - t0)
 
     def _evaluate(self, t: float) -> tuple:
         t0, cx, cy = self._xy

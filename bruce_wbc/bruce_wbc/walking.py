@@ -25,8 +25,10 @@ SIDE = {0: "l", 1: "r"}  # FootstepPlan stance codes
 
 
 class WalkingReference:
-    def __init__(self, p: ParamValues, sole_to_ankle: float):
+    def __init__(self, p: ParamValues, sole_to_ankle: float, foot_offset: np.ndarray | None = None):
         self.p = p
+        # the ankle frame's rotation of a level foot facing +x (the foot's yaw from its ankle rotation)
+        self.foot_offset = np.eye(3) if foot_offset is None else np.asarray(foot_offset, dtype=float)
         self.swing = SwingTrajectory(p.swing_apex_height, p.swing_apex_time, p.swing_landing_offset,
                                      p.swing_late_descent_speed, p.swing_landing_speed,
                                      p.swing_late_descent_accel)
@@ -53,23 +55,41 @@ class WalkingReference:
             self.heading_ref = heading + math.copysign(lim, err)
         return self.heading_ref
 
+    def foot_yaw(self, ankle_rot: np.ndarray) -> float:
+        """The yaw of a foot from its ankle frame's rotation [rad]."""
+        m = ankle_rot.dot(self.foot_offset.T)
+        return math.atan2(float(m[1, 0]), float(m[0, 0]))
+
+    @staticmethod
+    def landing_yaw(t: float, t_end: float, heading_ref: float, yaw_rate_cmd: float) -> float:
+        """The swing foot's yaw at touchdown: the heading reference at the step's end T* [rad]. (Landing it half a
+        nominal step's turn further, the stance hip's yaw centred on its travel, was measured: turning in place
+        at 0.5 rad/s drifted 0.018 m/s against 0.015, at 1.0 rad/s 0.026 against 0.026; session 14.)"""
+        return heading_ref + yaw_rate_cmd * max(t_end - t, 0.0)
+
     def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray,
                   yaw_rate_cmd: float = 0.0, com: np.ndarray | None = None,
-                  contact: dict | None = None) -> WbcReference:
+                  contact: dict | None = None, ankle_rots: dict | None = None) -> WbcReference:
+        """``ankle_rots``: the ankles' rotations (the swing foot's yaw reference starts from its own at lift-off;
+        None: from the heading)."""
         stance = SIDE[plan.stance]
         swing = "r" if stance == "l" else "l"
+        h = self._heading(t, heading, yaw_rate_cmd)
         if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
             self.phase_start = plan.phase_start
-            self.swing.start(plan.phase_start, ankles[swing])
+            self.swing.start(plan.phase_start, ankles[swing],
+                             yaw=self.foot_yaw(ankle_rots[swing]) if ankle_rots is not None else h)
         foothold = plan.footholds[0]
-        # the foothold is the pivot: the sole centre lands foothold_cop_offset ahead of it
+        t_end = plan.phase_start + plan.duration
+        yaw_land = self.landing_yaw(t, t_end, h, yaw_rate_cmd)
+        # the foothold is the pivot: the sole centre lands foothold_cop_offset ahead of it, along the landing yaw
         k = self.sole_to_ankle + self.p.foothold_cop_offset
-        target_xy = (float(foothold[0]) + k * math.cos(heading), float(foothold[1]) + k * math.sin(heading))
-        self.swing.update_plan(t, target_xy, plan.phase_start + plan.duration, float(ankles[stance][2]))
+        target_xy = (float(foothold[0]) + k * math.cos(yaw_land), float(foothold[1]) + k * math.sin(yaw_land))
+        self.swing.update_plan(t, target_xy, t_end, float(ankles[stance][2]), yaw_land)
         if contact is not None and contact.get(swing):
             self.swing.touch(t, float(ankles[swing][2]))  # past T*: the late descent stops where it touched
         p_ref, v_ref, a_ref = self.swing.evaluate(t)
-        h = self._heading(t, heading, yaw_rate_cmd)
+        yaw, yaw_rate, yaw_acc = self.swing.evaluate_yaw(t)
         ch, sh = math.cos(h), math.sin(h)
         level = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
         com_ref = np.array([math.nan, math.nan, float(plan.stance_foot[2]) + self.p.stand_com_height])
@@ -80,4 +100,5 @@ class WalkingReference:
             sf = plan.stance_foot
             acc_ff = np.array([k_ff * w2 * (com[0] - sf[0]), k_ff * w2 * (com[1] - sf[1]), 0.0])
         return WbcReference(com_ref, np.array([com_vel_cmd[0], com_vel_cmd[1], 0.0]), level,
-                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: h}, acc_ff)
+                            {stance: True, swing: False}, {swing: (p_ref, v_ref, a_ref)}, {swing: yaw}, acc_ff,
+                            {swing: (yaw_rate, yaw_acc)})
