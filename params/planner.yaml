@@ -27,8 +27,8 @@ bruce_planner:
     cmd_step_delta_vx: 0.05  # largest change of v_x per step [m/s]
     cmd_step_delta_vy: 0.05  # largest change of v_y per step [m/s]
     cmd_step_delta_wz: 0.2  # largest change of the yaw rate per step [rad/s]
-    vel_scale: [1.18, 1.24, 1.0]  # velocity calibration: planned = scale * command + offset, per axis (v_x, v_y, w_z)
-    vel_offset: [-0.056, 0.0, 0.0]  # velocity calibration offset (v_x [m/s], v_y [m/s], w_z [rad/s]); `bruce calibrate` measures both
+    vel_scale: [0.94, 0.98, 1.0]  # velocity calibration: planned = scale * command + offset, per axis (v_x, v_y, w_z); with the planner's model the robot's walk (lipm_drag, foothold_cop_offset) it is close to 1 (the paper's LIPM needs 1.14 / 1.26, offset -0.058)
+    vel_offset: [0.003, 0.0, 0.0]  # velocity calibration offset (v_x [m/s], v_y [m/s], w_z [rad/s]); `bruce calibrate` measures both
     replan_rate_hz: 500.0  # replan rate [Hz]
     composed_plan_rate_hz: 100.0  # in bruce-control (the controller in the same process takes every plan) /footstep_plan is published at this rate of the robot's time and at every touchdown; a stand-alone planner publishes every plan [Hz]
     state_timeout_s: 0.05  # RobotState older than this -> no new plan [s]

@@ -39,9 +39,9 @@ def test_the_planner_measures_the_stance_point_at_the_pivot(yaw):
 
 @pytest.mark.parametrize("offset", [0.0, 0.012])
 def test_walking_the_wbc_centre_of_pressure_against_the_planned_foothold(offset):
-    """In-process at 0.3 m/s: at the sole centre (the default) the CoP of the WBC's forces lies about 1.2 cm behind
-    the planner's foothold; with the pivot there it lies on it (within 5 mm), and the zero command no longer
-    drifts forward."""
+    """In-process at 0.3 m/s (the planner's drag, the default): with the foothold at the sole centre the CoP of the
+    WBC's forces lies about 1.2 cm behind it; with the pivot there (the default) it lies on it (within 5 mm), and the
+    zero command no longer drifts forward."""
     from bruce_experiments.scenario import Scenario, metrics, run_inproc
 
     over = {"foothold_cop_offset": offset}

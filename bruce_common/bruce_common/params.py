@@ -306,20 +306,20 @@ STEP_WIDTH_MIN = Param("step_width_min", "float", 0.05, "reachability: inner lat
 STEP_WIDTH_MAX = Param("step_width_max", "float", 0.25, "reachability: outer lateral bound of a step [m]", min=0.0,
                        max=1.0, shared=True)
 # the LIPM's pivot on the line foot: the planner's footholds and stance point, and where the WBC lands a sole
-FOOTHOLD_PIVOT = Param("foothold_cop_offset", "float", 0.0, "the planner's foothold, the LIPM's pivot, lies this "
-                       "far behind the sole centre along the heading; the planner measures the stance point there "
-                       "and the WBC lands the swing sole this far ahead of the planned foothold (0 = the sole "
-                       "centre, the paper; 0.012 = where the WBC's centre of pressure sits: the velocity offset "
-                       "-0.056 -> 0.001; docs/gait.md) [m]",
+FOOTHOLD_PIVOT = Param("foothold_cop_offset", "float", 0.012, "the planner's foothold, the LIPM's pivot, lies this "
+                       "far behind the sole centre along the foot (heel to toe); the planner measures the stance "
+                       "point there and the WBC lands the swing sole this far ahead of the planned foothold (0 = "
+                       "the sole centre, the paper's; 0.012 = where the WBC's centre of pressure sits, 1.2 cm "
+                       "behind the sole centre: the zero command's forward drift of 0.056 m/s goes; docs/gait.md) [m]",
                        min=-0.05, max=0.05, shared=True)
 # the drag of the stance joints' damping on the CoM, which the planner's LIPM models (bruce_common.lipm)
-LIPM_DRAG = Param("lipm_drag", "float_array", [0.0, 0.0], "the drag per unit mass on the CoM along the heading and "
-                  "across it, in the planner's LIPM (c'' = omega^2 (c - p) - beta c'): the stance joints' damping "
+LIPM_DRAG = Param("lipm_drag", "float_array", [0.70, 0.553], "the drag per unit mass on the CoM along the heading "
+                  "and across it, in the planner's LIPM (c'' = omega^2 (c - p) - beta c'): the stance joints' damping "
                   "around rest, joint_kd S^T S / m at the stand posture: 0.70, 0.553 (scripts/stance_drag.py) [1/s]; "
-                  "0 = the paper's LIPM. At 0.70, 0.553 with foothold_cop_offset 0.012 the walk is on the plan "
-                  "uncalibrated (vel_scale 0.95 / 0.97, offset 0.009) and the push grid is at >= 80 % of the LIPM "
-                  "bound in 38 of 40 cells as with 0, but the worst cell is 1.25 N s against 1.50 and turning in "
-                  "place drifts 0.062 m/s against 0.039 (docs/gait.md): a trade-off, off",
+                  "0 = the paper's LIPM. With foothold_cop_offset 0.012 the walk is on the plan (vel_scale 0.94 / "
+                  "0.98, offset 0.003; the paper's LIPM 1.14 / 1.26, -0.058), the push grid at >= 80 % of the "
+                  "LIPM bound as often (395 of 400 walks on 10 seeds, 394), with less margin beyond (the worst "
+                  "cell 1.25 N s against 1.50; docs/gait.md, session 14)",
                   min=0.0, max=5.0, length=2, shared=True)
 REACH_PARAMS = (STEP_LENGTH_MAX, STEP_WIDTH_MIN, STEP_WIDTH_MAX, FOOTHOLD_PIVOT, LIPM_DRAG)
 REACH_ORDER = Ordered(("step_width_min", "step_width_max"))  # for every schema that holds REACH_PARAMS

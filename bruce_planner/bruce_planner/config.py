@@ -38,9 +38,11 @@ PLANNER_PARAMS = Schema((
     Param("cmd_step_delta_vx", "float", 0.05, "largest change of v_x per step [m/s]", min=0.0, max=2.0),
     Param("cmd_step_delta_vy", "float", 0.05, "largest change of v_y per step [m/s]", min=0.0, max=2.0),
     Param("cmd_step_delta_wz", "float", 0.2, "largest change of the yaw rate per step [rad/s]", min=0.0, max=5.0),
-    Param("vel_scale", "float_array", [1.18, 1.24, 1.0], "velocity calibration: planned = scale * command + "
-          "offset, per axis (v_x, v_y, w_z)", min=0.0, max=3.0, length=3),
-    Param("vel_offset", "float_array", [-0.056, 0.0, 0.0], "velocity calibration offset (v_x [m/s], v_y [m/s], "
+    Param("vel_scale", "float_array", [0.94, 0.98, 1.0], "velocity calibration: planned = scale * command + "
+          "offset, per axis (v_x, v_y, w_z); with the planner's model the robot's walk (lipm_drag, "
+          "foothold_cop_offset) it is close to 1 (the paper's LIPM needs 1.14 / 1.26, offset -0.058)", min=0.0,
+          max=3.0, length=3),
+    Param("vel_offset", "float_array", [0.003, 0.0, 0.0], "velocity calibration offset (v_x [m/s], v_y [m/s], "
           "w_z [rad/s]); `bruce calibrate` measures both", min=-1.0, max=1.0, length=3),
     Param("replan_rate_hz", "float", 500.0, "replan rate [Hz]", min=1.0, max=2000.0),
     Param("composed_plan_rate_hz", "float", 100.0, "in bruce-control (the controller in the same process takes "
