@@ -228,8 +228,8 @@ def leg_ik_step(J6, cols0, R, pos, p_ref, target_rot, yaw, damping, q_leg, lower
 def leg_ik_velocity(J6, cols0, v, v_ref, yaw, yaw_rate, damping):
     """The leg joints' share of the ankle's reference velocity and of the foot's reference yaw rate in the heading
     frame, the base's contribution removed from both; the leg adds no pitch rate (the foot pitches with the body:
-    the swing foot's pitch is compliant for blind walking, and damping it level in the world instead lost the 2 cm
-    slats on 5 of 10 seeds more, session 14)."""
+    the swing foot's pitch is compliant for blind walking; damping it level in the world instead walked the 2 cm
+    slats on 4 of 10 seeds against 9, session 14)."""
     Hd = yaw_rotation(yaw)
     Jt = np.empty((5, 5))
     r = np.zeros(5)

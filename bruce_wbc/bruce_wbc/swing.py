@@ -98,7 +98,7 @@ class SwingTrajectory:
     def start(self, t_start: float, p: np.ndarray, v: np.ndarray | None = None, yaw: float | None = None) -> None:
         """A new swing from the lift-off state of the ankle (and the foot's yaw, at rest: None = no yaw channel)."""
         self.t_start = float(t_start)
-        self._yaw = None  # (t0, coefficients)
+        self._yaw = None  # (t0, coefficients, t_end)
         self.yaw_state = None if yaw is None else (float(yaw), 0.0, 0.0)
         self.target_yaw = None
         self.ground = float(p[2])

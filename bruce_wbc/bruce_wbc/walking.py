@@ -64,7 +64,8 @@ class WalkingReference:
     def landing_yaw(t: float, t_end: float, heading_ref: float, yaw_rate_cmd: float) -> float:
         """The swing foot's yaw at touchdown: the heading reference at the step's end T* [rad]. (Landing it half a
         nominal step's turn further, the stance hip's yaw centred on its travel, was measured: turning in place
-        at 0.5 rad/s drifted 0.018 m/s against 0.015, at 1.0 rad/s 0.026 against 0.026; session 14.)"""
+        at 0.5 rad/s drifted 0.018 m/s against 0.015, at 1.0 rad/s 0.026 against 0.026; in-process, the paper's
+        LIPM, session 14.)"""
         return heading_ref + yaw_rate_cmd * max(t_end - t, 0.0)
 
     def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray,
