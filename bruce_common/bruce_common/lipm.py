@@ -35,6 +35,7 @@ class DragLipm:
         self.beta = np.asarray(beta, dtype=float)
         self.beta_mean = float(self.beta.mean())
         self.on = bool(np.any(self.beta != 0.0))
+        self._omega, self._f = math.nan, (1.0, 1.0)  # the last omega of dcm() and its per-axis factors
 
     def rate(self, omega: float) -> float:
         """The divergence rate the planner plans with (the mean drag's) [1/s]."""
@@ -46,12 +47,18 @@ class DragLipm:
 
     def dcm(self, com_xy, dcm_lipm_xy, omega: float, heading: float) -> np.ndarray:
         """The divergent component xi = c + c'/(lam + beta) per axis of the heading frame, from the estimator's
-        LIPM one (c + c'/omega, whatever velocity it uses for c': its angular-momentum form too)."""
+        LIPM one (c + c'/omega, whatever velocity it uses for c': its angular-momentum form too). On every
+        replan: Python floats, the per-axis factors omega / (lam + beta) kept for the last omega."""
         if not self.on:
             return np.asarray(dcm_lipm_xy[:2], dtype=float)
-        c = np.asarray(com_xy[:2], dtype=float)
-        d = np.asarray(dcm_lipm_xy[:2], dtype=float) - c  # c' / omega
+        omega = float(omega)
+        if omega != self._omega:
+            bx, by = float(self.beta[0]), float(self.beta[1])
+            self._f = (omega / (divergence_rate(omega, bx) + bx), omega / (divergence_rate(omega, by) + by))
+            self._omega = omega
+        fx, fy = self._f
+        cx, cy = float(com_xy[0]), float(com_xy[1])
+        dx, dy = float(dcm_lipm_xy[0]) - cx, float(dcm_lipm_xy[1]) - cy  # c' / omega
         ch, sh = math.cos(heading), math.sin(heading)
-        f = omega / (np.array([divergence_rate(omega, b) for b in self.beta]) + self.beta)
-        along, across = (ch * d[0] + sh * d[1]) * f[0], (-sh * d[0] + ch * d[1]) * f[1]
-        return c + np.array([ch * along - sh * across, sh * along + ch * across])
+        along, across = (ch * dx + sh * dy) * fx, (-sh * dx + ch * dy) * fy
+        return np.array([cx + (ch * along - sh * across), cy + (sh * along + ch * across)])
