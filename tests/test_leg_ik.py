@@ -17,17 +17,23 @@ def controller():
     return Controller(load_node_params(NODE_NAME, WBC_PARAMS))
 
 
-@pytest.mark.parametrize("seed", range(4))
-@pytest.mark.parametrize("side", ["l", "r"])
-def test_the_stance_velocity_keeps_the_foot_still_while_the_base_moves_at_the_given_velocity(controller, side, seed):
-    rng = np.random.default_rng(seed)
-    ik, model = controller.ik, controller.core.model
+def random_pose(controller, rng):
+    """(q, heading, base rotation): the stand posture at a random heading, tilted and with its joints moved a little."""
     q = controller.core.robot.stand_qpos.copy()
     yaw = rng.uniform(-np.pi, np.pi)
     rot = yaw_matrix(yaw).dot(pin.rpy.rpyToMatrix(*rng.uniform(-0.05, 0.05, 3)))
     quat = pin.Quaternion(rot)
     q[3:7] = quat.x, quat.y, quat.z, quat.w
     q[7:] += rng.uniform(-0.1, 0.1, desc.N_JOINTS)
+    return q, yaw, rot
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("side", ["l", "r"])
+def test_the_stance_velocity_keeps_the_foot_still_while_the_base_moves_at_the_given_velocity(controller, side, seed):
+    rng = np.random.default_rng(seed)
+    ik, model = controller.ik, controller.core.model
+    q, yaw, rot = random_pose(controller, rng)
     base_vel = rng.uniform(-0.4, 0.4, 3) * np.array([1.0, 1.0, 0.0])
     dq_leg = ik.stance_velocity(q, side, base_vel, yaw)
     v = np.zeros(model.nv)
@@ -53,12 +59,7 @@ def test_the_swing_velocity_gives_the_ankle_and_the_foot_yaw_rate_asked_whatever
     yaw rate, whatever the reference."""
     rng = np.random.default_rng(100 + seed)
     ik, model = controller.ik, controller.core.model
-    q = controller.core.robot.stand_qpos.copy()
-    yaw = rng.uniform(-np.pi, np.pi)
-    rot = yaw_matrix(yaw).dot(pin.rpy.rpyToMatrix(*rng.uniform(-0.05, 0.05, 3)))
-    quat = pin.Quaternion(rot)
-    q[3:7] = quat.x, quat.y, quat.z, quat.w
-    q[7:] += rng.uniform(-0.1, 0.1, desc.N_JOINTS)
+    q, yaw, _rot = random_pose(controller, rng)
     v = np.zeros(model.nv)
     v[0:3] = rng.uniform(-0.3, 0.3, 3)
     v[3:6] = rng.uniform(-0.5, 0.5, 3)  # the base's angular velocity (base frame)

@@ -52,8 +52,6 @@ class PlannerTick:
         q[7:] = s.q
         pin.framesForwardKinematics(self.model, self.data, q)
         off, oMf = self.p.foothold_cop_offset, self.data.oMf
-        if off == 0.0:  # the sole centres themselves: no foot yaw to compute on every replan
-            return {side: oMf[fid].translation.copy() for side, fid in self.sole.items()}
         return {side: desc.sole_pivot(oMf[fid].translation, desc.foot_yaw(oMf[self.toe_heel[side][0]].translation,
                                                                         oMf[self.toe_heel[side][1]].translation), off)
                 for side, fid in self.sole.items()}

@@ -259,8 +259,8 @@ class Controller:
         c, s = math.cos(heading), math.sin(heading)
         vx, vy = float(cmd[0]), float(cmd[1])
         v_cmd = (c * vx - s * vy, s * vx + c * vy)
-        ref = self.walking_ref.reference(t, plan, core.pos_ankle, heading, v_cmd, float(cmd[2]), core.com, contact,
-                                         core.rot_ankle)
+        ref = self.walking_ref.reference(t, plan, core.pos_ankle, core.rot_ankle, heading, v_cmd, float(cmd[2]),
+                                         core.com, contact)
         self.stance_dq_ref = None
         if self.p.stance_damping_reference == "plan":
             stance = next(side for side, on in ref.stance.items() if on)

@@ -25,10 +25,10 @@ SIDE = {0: "l", 1: "r"}  # FootstepPlan stance codes
 
 
 class WalkingReference:
-    def __init__(self, p: ParamValues, sole_to_ankle: float, foot_offset: np.ndarray | None = None):
+    def __init__(self, p: ParamValues, sole_to_ankle: float, foot_offset: np.ndarray):
         self.p = p
         # the ankle frame's rotation of a level foot facing +x (the foot's yaw from its ankle rotation)
-        self.foot_offset = np.eye(3) if foot_offset is None else np.asarray(foot_offset, dtype=float)
+        self.foot_offset = np.asarray(foot_offset, dtype=float)
         self.swing = SwingTrajectory(p.swing_apex_height, p.swing_apex_time, p.swing_landing_offset,
                                      p.swing_late_descent_speed, p.swing_landing_speed,
                                      p.swing_late_descent_accel)
@@ -64,22 +64,21 @@ class WalkingReference:
     def landing_yaw(t: float, t_end: float, heading_ref: float, yaw_rate_cmd: float) -> float:
         """The swing foot's yaw at touchdown: the heading reference at the step's end T* [rad]. (Landing it half a
         nominal step's turn further, the stance hip's yaw centred on its travel, was measured: turning in place
-        at 0.5 rad/s drifted 0.018 m/s against 0.015, at 1.0 rad/s 0.026 against 0.026; in-process, the paper's
-        LIPM, session 14.)"""
+        at 0.5 rad/s drifted 0.017 m/s against 0.015, at 1.0 rad/s 0.026 against 0.025; in-process, seeds 0-2, the
+        paper's LIPM, session 14.)"""
         return heading_ref + yaw_rate_cmd * max(t_end - t, 0.0)
 
-    def reference(self, t: float, plan, ankles: dict, heading: float, com_vel_cmd: np.ndarray,
+    def reference(self, t: float, plan, ankles: dict, ankle_rots: dict, heading: float, com_vel_cmd: np.ndarray,
                   yaw_rate_cmd: float = 0.0, com: np.ndarray | None = None,
-                  contact: dict | None = None, ankle_rots: dict | None = None) -> WbcReference:
-        """``ankle_rots``: the ankles' rotations (the swing foot's yaw reference starts from its own at lift-off;
-        None: from the heading)."""
+                  contact: dict | None = None) -> WbcReference:
+        """``ankles``, ``ankle_rots``: the ankles' positions and rotations (the swing foot's references start from
+        its own position and yaw at lift-off)."""
         stance = SIDE[plan.stance]
         swing = "r" if stance == "l" else "l"
         h = self._heading(t, heading, yaw_rate_cmd)
         if self.phase_start is None or abs(plan.phase_start - self.phase_start) > 1e-9:
             self.phase_start = plan.phase_start
-            self.swing.start(plan.phase_start, ankles[swing],
-                             yaw=self.foot_yaw(ankle_rots[swing]) if ankle_rots is not None else h)
+            self.swing.start(plan.phase_start, ankles[swing], yaw=self.foot_yaw(ankle_rots[swing]))
         foothold = plan.footholds[0]
         t_end = plan.phase_start + plan.duration
         yaw_land = self.landing_yaw(t, t_end, h, yaw_rate_cmd)
