@@ -11,6 +11,7 @@ bruce_sim:
     lockstep_timeout_s: 1.0  # wall time to wait for a tick's command before advancing anyway (counted): a stalled controller costs one period of the robot's time per timeout, so a pause of the machine shorter than this changes nothing
     wait_for_first_command: true  # hold time at 0 (robot in its start pose, sensors published) until the first valid command arrives, like a robot on its stand
     start_paused: false  # start paused (sensors published at t = 0) until a /sim/step request resumes: an observer, e.g. a scenario's probe, connects before the robot's time starts
+    held_publish_rate_hz: 50.0  # while time is held (waiting for the first command, or paused) the sensors of the held instant are published again at this wall-clock rate, for subscribers that match late; at the control rate they flooded the controller and a lagging observer
     real_time_factor: 1.0  # target sim/wall ratio in realtime mode
     settle_time_s: 1.0  # after a reset, simulate this long with the joints PD-held at the stand pose, then restart time at 0: the run starts from a settled stance
     settle_kp: 60.0  # joint stiffness of the settling hold [N m/rad]

@@ -56,18 +56,21 @@ def test_a_dead_planner_while_walking_ends_in_standing(ros_domain, tmp_path):
     assert out.time_to_safe_s is not None and out.time_to_safe_s < bound, out.details
 
 
-@pytest.mark.flaky(reruns=2)  # the observer may still miss samples on a loaded machine (1 failure seen after the fixes)
+@pytest.mark.flaky(reruns=1)  # a stall of bruce-control longer than lockstep_timeout_s would release one tick
 def test_a_lockstep_result_does_not_depend_on_the_machines_load(ros_domain, tmp_path):
-    """Issue 22 (time): the lockstep graph standing, once alone and once beside a CPU hog: the same robot, to
-    the last bit, at every sample both runs recorded (bruce-control runs the in-process runner's tick)."""
+    """Issue 22 (time): the lockstep graph standing and pushed, once alone and once beside a CPU hog: the same
+    robot, to the last bit, at every sample, and the probe lost none (it is part of the lockstep: the sim runs at
+    most a window ahead of it, and the push is sent to the sim paused at its tick). Before, the probe fell behind
+    beside the hog and the publishers' keep-last histories overwrote what it had not read (CI: 83 of 200 samples
+    kept, 3 tries failed), and a push landed at whichever tick its request met."""
     import subprocess
     import sys
 
     import numpy as np
 
-    from bruce_experiments.scenario import Scenario, run_graph
+    from bruce_experiments.scenario import Push, Scenario, run_graph
 
-    sc = Scenario(duration=2.0, walk_at=None)
+    sc = Scenario(duration=2.0, walk_at=None, pushes=[Push(6.0, 3.0, 1.0, 0.1)])
     runs = []
     for hog in (False, True):
         proc = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if hog else None
@@ -77,8 +80,11 @@ def test_a_lockstep_result_does_not_depend_on_the_machines_load(ros_domain, tmp_
             if proc is not None:
                 proc.kill()
     a, b = runs
-    index = {round(t, 6): i for i, t in enumerate(a.t)}
-    common = [(index[round(t, 6)], j) for j, t in enumerate(b.t) if round(t, 6) in index]
-    assert len(common) > 0.6 * 2.0 * 100, (len(a.t), len(b.t))  # most of the 100 Hz samples of both runs
-    for i, j in common:
-        assert np.array_equal(a.base[i], b.base[j]) and np.array_equal(a.dcm[i], b.dcm[j])
+    # every 100 Hz sample from the first valid estimate (0.1 s) to the end, in both runs
+    expected = [round(0.01 * k, 6) for k in range(10, 201)]
+    assert [round(t, 6) for t in a.t] == expected, a.streams
+    assert [round(t, 6) for t in b.t] == expected, b.streams
+    moved = max(abs(p[0] - a.base[0][0]) for p in a.base)
+    assert moved > 1e-3, moved  # the push did move the robot
+    for i in range(len(expected)):
+        assert np.array_equal(a.base[i], b.base[i]) and np.array_equal(a.dcm[i], b.dcm[i]), a.t[i]

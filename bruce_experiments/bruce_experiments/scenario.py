@@ -26,6 +26,9 @@ from bruce_wbc.modes import WALKING as MODE_WALKING
 FALL_TILT_DEG = 45.0  # the vendor's fall threshold
 FALL_BASE_HEIGHT = 0.2  # [m] torso below this = fallen
 SETTLE_WINDOW_S = 1.0  # velocity metrics skip this long after every command change
+PROBE_WINDOW_S = 0.1  # graph runs: the sim runs at most this far ahead of what the probe has heard [s]
+PROBE_STALL_S = 20.0  # graph runs: no new sample for this long is an error [s of wall time]
+PROBE_CALL_TIMEOUT_S = 30.0  # graph runs: a service call to the graph (mode, push, sim step) [s of wall time]
 
 
 @dataclass
@@ -132,6 +135,7 @@ class Series:
     terrain_moved_m: float | None = None  # how far the loose boards slid, summed (inproc; None on the graph)
     gait_steps: list = field(default_factory=list)  # per-step diagnostics against the LIPM (inproc, gaitdiag)
     gait_summary: dict = field(default_factory=dict)
+    streams: dict = field(default_factory=dict)  # graph: per topic the probe heard, [count, first, last stamp [s]]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -207,12 +211,24 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     from bruce_msgs.srv import ApplyPush, SetMode, StepSim
 
     model = {"model_file": sc.model_file} if sc.model_file else {}
-    # the sim starts paused: this probe resumes it once it hears the controller and the ground truth, so it
-    # sees every mode change from the start (lockstep runs faster than discovery)
+    # the sim starts paused: this probe runs it, in chunks, once it hears the controller and the ground truth, so
+    # it sees every mode change from the start (lockstep runs faster than discovery)
     specs = graph_specs(GraphOptions(profile="sim", params=params_dir, lockstep=True, record=record,
                                      sim_params={**sc.sim_overrides(), "start_paused": True},
                                      controller_params={"solver": sc.solver, **model},
                                      planner_params={"solver": sc.solver}))
+    from bruce_common.params import default_params_dir, load_node_params
+    from bruce_estimator.config import ESTIMATOR_PARAMS
+    from bruce_estimator.config import NODE_NAME as ESTIMATOR
+    from bruce_sim.config import NODE_NAME as SIM
+    from bruce_sim.config import SIM_PARAMS
+
+    pdir = Path(params_dir) if params_dir else default_params_dir()
+    sim_p = load_node_params(SIM, SIM_PARAMS, pdir / "sim.yaml")
+    period = 1.0 / sim_p["control_rate_hz"]
+    state_rate = load_node_params(ESTIMATOR, ESTIMATOR_PARAMS, pdir / "estimator.yaml")["composed_state_rate_hz"]
+    rates = {"sim/ground_truth": sim_p["ground_truth_rate_hz"], "sim/com": sim_p["ground_truth_rate_hz"],
+             "robot_state": state_rate}  # the probe's streams, each published on its rate's multiples of time
     launcher = Launcher(specs, log_dir=log_dir, quiet=True)
     launcher.start()
     rclpy.init()
@@ -229,17 +245,27 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
     def stamp_ns(h):
         return h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
 
+    def heard_at(topic: str, k: int):
+        c = s.streams.setdefault(topic, [0, k * 1e-9, k * 1e-9])
+        c[0] += 1
+        c[2] = k * 1e-9
+
     def on_state(m: RobotState):
         k = stamp_ns(m.header)
+        heard_at("robot_state", k)
         if m.valid:  # kept until the ground truth of the same stamp arrives (or it is a second old)
             state["est"][k] = m
             match(k)
 
     def on_com(m: PointStamped):
-        state["com"][stamp_ns(m.header)] = m.point
+        k = stamp_ns(m.header)
+        heard_at("sim/com", k)
+        state["com"][k] = m.point
+        match(k)  # the last of the three to arrive completes the sample, whichever it is
 
     def on_gt(m: Odometry):
         k = stamp_ns(m.header)
+        heard_at("sim/ground_truth", k)
         state["clock"] = k * 1e-9
         state["gt"][k] = m
         rot = desc.quat_to_matrix_wxyz(np.array([m.pose.pose.orientation.w, m.pose.pose.orientation.x,
@@ -318,42 +344,99 @@ def run_graph(sc: Scenario, params_dir: Path | None = None, progress=None, log_d
                                            (sc.damp_at, MODE_DAMPING)) if t is not None])
     t_wall = time.monotonic()
     next_report, last_cmd_pub = 1.0, -1.0
+
+    def check_graph(what: str):
+        if launcher.dead():
+            raise RuntimeError(f"node(s) {launcher.dead()} exited {what}")
+        if time.monotonic() - t_wall > wall_timeout:
+            raise TimeoutError(f"scenario wall-clock timeout after {wall_timeout:.0f} s ({what})")
+
+    def call(client, request, what: str):
+        """A service call to the graph, waited for (the sim is paused meanwhile)."""
+        t0 = time.monotonic()
+        while not client.service_is_ready():
+            rclpy.spin_once(node, timeout_sec=0.01)
+            check_graph(what)
+            if time.monotonic() - t0 > PROBE_CALL_TIMEOUT_S:
+                raise TimeoutError(f"{what}: service not available after {PROBE_CALL_TIMEOUT_S:.0f} s")
+        future = client.call_async(request)
+        while not future.done():
+            rclpy.spin_once(node, timeout_sec=0.01)
+            check_graph(what)
+            if time.monotonic() - t0 > PROBE_CALL_TIMEOUT_S:
+                raise TimeoutError(f"{what}: no response after {PROBE_CALL_TIMEOUT_S:.0f} s")
+        return future.result()
+
+    def publish_cmd(t: float):
+        vx, vy, wz = sc.command_at(t)
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.angular.z = float(vx), float(vy), float(wz)
+        cmd_pub.publish(msg)
+
+    # The probe is part of the lockstep. The sim runs only PROBE_WINDOW_S ahead of what the probe has heard:
+    # beside a lockstep graph that did not wait for it, the probe fell seconds behind on a loaded machine and the
+    # publishers' keep-last histories overwrote what it had not read (a 2 s standing run beside a CPU hog kept 83
+    # of its 200 samples). The sim also stops at the scenario's events (mode requests, pushes, command changes),
+    # which are sent to it paused there: they land at the same tick whatever the load.
+    final = round(sc.duration / period)
+    event_ticks = {round(t / period) for t in [*(t for t, _m in requests), *(pu.t0 for pu in sc.pushes),
+                                               *(c[0] for c in sc.commands)]} | {final}
+    window = max(1, round(PROBE_WINDOW_S / period))
+
+    def heard_up_to(tick: int) -> bool:
+        """The probe has every stream's last sample due at or before this tick."""
+        t = tick * period
+        return all(s.streams.get(topic, (0, 0.0, -math.inf))[2] >= math.floor(t * rate + 1e-6) / rate - 1e-6
+                   for topic, rate in rates.items())
+
+    def sim_reached(tick: int) -> bool:
+        return call(step_cli, StepSim.Request(pause=True, steps=0), "sim time").sim_time >= tick * period - 1e-9
+
+    def at_event(tick: int):
+        """The sim paused at this tick: the scenario's requests of this instant."""
+        t = tick * period
+        while requests and requests[0][0] <= t + 1e-9:
+            call(set_mode, SetMode.Request(mode=requests.pop(0)[1]), f"mode request at t = {t:.3f} s")
+        while pending_pushes and pending_pushes[0].t0 <= t + 1e-9:
+            pu = pending_pushes.pop(0)
+            call(push_cli, ApplyPush.Request(force=Vector3(x=pu.fx, y=pu.fy, z=0.0), point=Point(),
+                                             duration=pu.duration), f"push at t = {t:.3f} s")
+        publish_cmd(t)
+
     try:
-        resumed = None
-        while resumed is None or not resumed.done():  # resume the sim once the probe hears the graph
+        while not (state["wbc"] is not None and state["gt"] and state["com"]):  # the probe hears the graph
             rclpy.spin_once(node, timeout_sec=0.01)
-            if launcher.dead():
-                raise RuntimeError(f"node(s) {launcher.dead()} exited before the scenario started")
-            if time.monotonic() - t_wall > wall_timeout:
-                raise TimeoutError("the graph did not come up")
-            heard = state["wbc"] is not None and state["gt"] and state["com"]  # (the estimate comes once time runs)
-            if resumed is None and heard and step_cli.service_is_ready():
-                resumed = step_cli.call_async(StepSim.Request(pause=False))
-        while True:
+            check_graph("before the scenario started")
+        at_event(0)
+        requested, t_heard, t_progress = 0, -math.inf, time.monotonic()
+        while not s.fell:
             rclpy.spin_once(node, timeout_sec=0.01)
-            t = state["clock"]
-            if t >= sc.duration or s.fell:
+            check_graph(f"during the scenario (t = {state['clock']:.3f} s)")
+            if requested >= final and heard_up_to(final):
                 break
-            if launcher.dead():
-                raise RuntimeError(f"node(s) {launcher.dead()} exited during the scenario")
-            if time.monotonic() - t_wall > wall_timeout:
-                raise TimeoutError(f"scenario wall-clock timeout after {wall_timeout:.0f} s")
-            if t - last_cmd_pub >= 0.02:
-                vx, vy, wz = sc.command_at(t)
-                msg = Twist()
-                msg.linear.x, msg.linear.y, msg.angular.z = float(vx), float(vy), float(wz)
-                cmd_pub.publish(msg)
-                last_cmd_pub = t
-            if requests and t >= requests[0][0] and set_mode.service_is_ready():
-                set_mode.call_async(SetMode.Request(mode=requests.pop(0)[1]))
-            # a push is requested slightly early: the sim applies it at its next tick
-            if pending_pushes and t >= pending_pushes[0].t0 - 0.002 and push_cli.service_is_ready():
-                pu = pending_pushes.pop(0)
-                push_cli.call_async(ApplyPush.Request(force=Vector3(x=pu.fx, y=pu.fy, z=0.0), point=Point(),
-                                                      duration=pu.duration))
-            if progress and t >= next_report:
+            # (t = 0 is not waited for: the estimate of the held instant goes out once, maybe before the probe
+            # matched; the probe heard the graph above)
+            caught_up = requested == 0 or heard_up_to(requested if requested in event_ticks else requested - window)
+            if requested < final and caught_up:
+                if requested in event_ticks and requested > 0:
+                    if not sim_reached(requested):
+                        continue
+                    at_event(requested)
+                end = min([requested + window] + [e for e in event_ticks if e > requested])
+                call(step_cli, StepSim.Request(pause=True, steps=end - requested), "sim step")
+                requested = end
+            t_now = min((c[2] for c in s.streams.values()), default=-math.inf)
+            if t_now > t_heard:
+                t_heard, t_progress = t_now, time.monotonic()
+            elif time.monotonic() - t_progress > PROBE_STALL_S:
+                stalled = {topic: s.streams.get(topic, (0, None, None))[2] for topic in rates}
+                raise TimeoutError(f"no new samples for {PROBE_STALL_S:.0f} s (last stamps: {stalled})")
+            if state["clock"] - last_cmd_pub >= 0.02:
+                publish_cmd(state["clock"])
+                last_cmd_pub = state["clock"]
+            if progress and state["clock"] >= next_report:
                 next_report += 1.0
-                progress(t, time.monotonic() - t_wall)
+                progress(state["clock"], time.monotonic() - t_wall)
         if state["wbc"] is not None:
             s.deadline_misses = int(state["wbc"].deadline_misses)
             s.qp_failures = int(state["wbc"].qp_failures)

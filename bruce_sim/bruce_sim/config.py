@@ -22,6 +22,10 @@ SIM_PARAMS = (
           "published) until the first valid command arrives, like a robot on its stand"),
     Param("start_paused", "bool", False, "start paused (sensors published at t = 0) until a /sim/step request "
           "resumes: an observer, e.g. a scenario's probe, connects before the robot's time starts"),
+    Param("held_publish_rate_hz", "float", 50.0, "while time is held (waiting for the first command, or paused) "
+          "the sensors of the held instant are published again at this wall-clock rate, for subscribers that "
+          "match late; at the control rate they flooded the controller and a lagging observer", min=1.0,
+          max=4000.0),
     Param("real_time_factor", "float", 1.0, "target sim/wall ratio in realtime mode", min=0.01, max=100.0),
     Param("settle_time_s", "float", 1.0, "after a reset, simulate this long with the joints PD-held at "
           "the stand pose, then restart time at 0: the run starts from a settled stance", min=0.0, max=10.0),

@@ -74,6 +74,7 @@ class SimNode:
         self.paused = p.start_paused
         self.pending_steps = 0
         self.waiting_for_first_command = p.wait_for_first_command
+        self.next_held_publish = -math.inf  # perf_counter: the next republication of held sensors
         self.clock_every = max(1, round(1.0 / (p.clock_rate_hz * self.period)))
         self.gt_every = max(1, round(1.0 / (p.ground_truth_rate_hz * self.period)))
         self._rtf_ref = (time.perf_counter(), self.sim.time)
@@ -216,7 +217,10 @@ class SimNode:
 
     def _on_timer(self) -> None:
         if not self._may_advance():
-            self.publish_tick()  # held (on its stand, or paused): the sensors keep coming
+            now = time.perf_counter()
+            if now >= self.next_held_publish:  # held (on its stand, or paused): the sensors keep coming, slower
+                self.next_held_publish = now + 1.0 / self.p.held_publish_rate_hz
+                self.publish_tick()
             return
         if self.lockstep:  # the command callback advances; this only resumes after a pause or a step request
             if self._command_for_this_tick():
