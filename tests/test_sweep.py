@@ -102,8 +102,10 @@ def test_results_come_in_the_cells_order_and_each_worker_sets_up_once():
     assert {r.worker_pid for r in seen} == {r.value[1] for r in seen}
 
 
-@pytest.mark.flaky(reruns=2)  # Dask race: a dying worker may take a finished cell's result
 def test_a_failing_cell_is_reported_with_its_parameters_and_the_sweep_goes_on(tmp_path, capsys):
+    """A cell that raises is reported with its parameters; one that kills its worker too, and a good cell that the
+    dying worker took with it (queued there, or its result not yet gathered: 3 of 8 runs here before) runs again
+    alone and gives its result."""
     good = {"duration": SHORT_SCENARIO_S, "stand_only": True}
     bad = {**good, "mass_scale": -1.0}  # raises inside the scenario (the sim's parameter check)
     tasks = [sweep.Task(sweep.scenario_cell, {"options": c}) for c in (good, bad, good)]

@@ -67,7 +67,8 @@ from typing import Any
 ENGINE = "dask.distributed"
 LOCALHOST = "127.0.0.1"
 THREADS_PER_WORKER = 1  # the cores are single-threaded Python: one task per worker process at a time
-ALLOWED_FAILURES = 0  # a task whose worker died is reported, not retried (the sim is deterministic)
+ALLOWED_FAILURES = 0  # a task whose worker died is not retried by the scheduler: Engine.run runs it again alone
+KILLED_WORKER = "KilledWorker"  # the error of a cell whose worker died
 CONNECT_TIMEOUT_S = 30.0  # reaching a cluster by address
 ENGINE_LOG_LEVEL = logging.ERROR  # the local engine's own logs (the sweep reports its cells' failures itself)
 ABORT_GRACE_S = 1.0  # on Ctrl-C a busy local worker gets this long to stop, then it is killed
@@ -339,7 +340,7 @@ class Engine:
     def run(self, tasks: Sequence[Task], label: str = "sweep") -> list[Result]:
         """Every task on the workers; results in the tasks' order. Tasks start in the given order (put
         the long ones first). A failing task becomes a Result with ``error``; Ctrl-C stops everything."""
-        from distributed import as_completed
+        from distributed import as_completed, wait
 
         if self.client is None:
             raise RuntimeError("the engine is not started (use it as a context manager)")
@@ -358,29 +359,47 @@ class Engine:
             progress.update(0, 0)
             for fut in as_completed(futures):
                 i = index[fut.key]
-                t = tasks[i]
-                r = Result(index=i, params=t.params, label=t.label)
-                if fut.status == "finished":
-                    _ok, r.value, r.error, r.traceback, r.wall_s, r.cpu_s, r.worker_pid = fut.result()
-                else:  # the engine's failure (the worker died: KilledWorker; cancelled), not the cell's
-                    try:
-                        exc = fut.exception()
-                    except Exception as cancelled:  # noqa: BLE001 - a cancelled future raises here
-                        exc = cancelled
-                    r.error = f"{type(exc).__name__}: {exc}"
-                results[i] = r
+                results[i] = r = self._result(fut, i, tasks[i])
                 done += 1
-                if r.error is not None:
+                if r.error is not None and not r.error.startswith(KILLED_WORKER):
                     failed += 1
-                    progress.note(f"{label}: cell {i} {t.label} {t.params} failed: {r.error}")
+                    progress.note(f"{label}: cell {i} {tasks[i].label} {tasks[i].params} failed: {r.error}")
                 progress.update(done, failed)
                 fut.release()
+            # A worker that dies (a cell crashing in native code) may take other cells with it: one it had queued,
+            # or one whose result it still held. Each cell lost that way runs once more, alone, so a good cell
+            # gives its result and the one that kills its worker is reported.
+            for i in [i for i, r in enumerate(results) if r.error is not None and r.error.startswith(KILLED_WORKER)]:
+                t = tasks[i]
+                fut = self.client.submit(_call, t.fn, t.params, key=f"{label.replace(' ', '_')}-{i}-{token}-alone",
+                                         pure=False)
+                futures.append(fut)
+                wait([fut])
+                results[i] = r = self._result(fut, i, t)
+                fut.release()
+                if r.error is not None:
+                    failed += 1
+                    progress.note(f"{label}: cell {i} {t.label} {t.params} failed: {r.error} (run alone as well)")
+                progress.update(done, failed)
         except BaseException:
             self.client.cancel(futures, force=True)
             if isinstance(sys.exc_info()[1], KeyboardInterrupt):
                 self.close(abort=True)
             raise
         return results
+
+    @staticmethod
+    def _result(fut, i: int, t: Task) -> Result:
+        r = Result(index=i, params=t.params, label=t.label)
+        if fut.status == "finished":
+            _ok, r.value, r.error, r.traceback, r.wall_s, r.cpu_s, r.worker_pid = fut.result()
+        else:  # the engine's failure (the worker died: KilledWorker; cancelled), not the cell's
+            try:
+                exc = fut.exception()
+            except Exception as cancelled:  # noqa: BLE001 - a cancelled future raises here
+                exc = cancelled
+            r.error = f"{type(exc).__name__}: {exc}"
+        return r
 
 
 def run(fn: Callable, cells: Iterable[dict], workers: int | None = None, address: str | None = None,
