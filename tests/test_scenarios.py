@@ -35,6 +35,25 @@ def test_omnidirectional_walking_tracks_the_command(cmd):
     assert vel < (TURN_VEL_TOL if cmd[:2] == (0.0, 0.0) else VEL_TOL) and yaw < YAW_TOL, errs
 
 
+def test_the_measured_velocity_of_a_walk_on_an_arc_is_its_body_frame_velocity():
+    """velocity_segments on an analytic walk: 0.3 m/s forward at 0.5 rad/s (a circle of 0.6 m radius) with a
+    step's lateral sway. The chord between the segment's ends, in the mean heading's frame, measured 0.20 m/s
+    here; the CoM's increments in the body frame of their own instant give the command back."""
+    from bruce_experiments.scenario import Series, velocity_segments
+
+    v, w, sway, f_step = 0.3, 0.5, 0.02, 1.0 / (2 * 0.22)
+    t = np.arange(0.0, 8.0 + 1e-9, 0.01)
+    psi = w * t
+    lat = sway * np.sin(2 * np.pi * f_step * t)
+    com = np.stack([v / w * np.sin(psi) - lat * np.sin(psi), v / w * (1 - np.cos(psi)) + lat * np.cos(psi),
+                    np.full_like(t, 0.3)], 1)
+    s = Series(t=list(t), com=list(com), yaw=list(np.arctan2(np.sin(psi), np.cos(psi))))
+    sc = Scenario(duration=8.0, commands=[(0.0, v, 0.0, w)], walk_at=1.0)
+    (seg,) = velocity_segments(sc, s)
+    vx, vy, wz = seg["measured"]
+    assert abs(vx - v) < 0.005 and abs(vy) < 0.01 and abs(wz - w) < 1e-3, seg["measured"]
+
+
 @pytest.fixture(scope="module", params=SEEDS)
 def push_run(request):
     """The paper's four pushes while walking, sensor noise on, once per seed: each test below holds for every

@@ -462,7 +462,8 @@ def _p99(values) -> float:
 
 
 def velocity_segments(sc: Scenario, s: Series) -> list:
-    """Mean body-frame velocity per constant-command segment of the walk (settling skipped)."""
+    """Mean body-frame velocity per constant-command segment of the walk (settling skipped): the CoM's path in
+    the body frame over the segment's time (on a straight walk, the displacement over the time)."""
     t = np.asarray(s.t)
     if len(t) < 3:
         return []
@@ -476,11 +477,13 @@ def velocity_segments(sc: Scenario, s: Series) -> list:
         i0, i1 = np.searchsorted(t, a + SETTLE_WINDOW_S), np.searchsorted(t, b) - 1
         if i1 - i0 < 10:
             continue
-        d = com[i1, :2] - com[i0, :2]
-        heading = 0.5 * (yaw[i0] + yaw[i1])
-        c, sn = math.cos(heading), math.sin(heading)
+        # the CoM's increments, each in the body frame of its own instant, summed: walking on an arc, the chord
+        # between the ends in the mean heading's frame measured 0.20 m/s for 0.3 m/s at 0.5 rad/s (7 s: 3.5 rad)
+        d = np.diff(com[i0:i1 + 1, :2], axis=0)
+        heading = 0.5 * (yaw[i0:i1] + yaw[i0 + 1:i1 + 1])
+        c, sn = np.cos(heading), np.sin(heading)
         dt = t[i1] - t[i0]
-        vb = np.array([c * d[0] + sn * d[1], -sn * d[0] + c * d[1]]) / dt
+        vb = np.array([np.sum(c * d[:, 0] + sn * d[:, 1]), np.sum(-sn * d[:, 0] + c * d[:, 1])]) / dt
         wz = (yaw[i1] - yaw[i0]) / dt
         cmd = sc.command_at(0.5 * (a + b))
         out.append({"t0": float(t[i0]), "t1": float(t[i1]), "cmd": [float(v) for v in cmd],
