@@ -274,11 +274,13 @@ def _stamp(msg) -> float:
 def test_real_time_holds_time_until_the_first_command_then_runs_at_its_real_time_factor(rclpy_node, node_process):
     """wait_for_first_command (the default): the robot's time stays at 0, sensors published, until a valid command
     arrives, like a robot on its stand; then time runs paced to real_time_factor x the wall clock, which
-    /diagnostics reports and the joint states' own stamps confirm (factor 0.5 here: the sim has slack even on a
-    loaded machine, so the pacing, not the machine, sets it)."""
+    /diagnostics reports and the joint states' own stamps confirm (factor 0.25 here: the sim, and this test's probe
+    that reads its sensors, have slack even on a loaded machine, so the pacing, not the machine, sets it; at 0.5 a
+    fresh-clone CI run on a machine 4x slower than usual measured 0.44)."""
     import time
 
-    sim = node_process(SIM, PARAMS / "sim.yaml", "-p", "real_time_factor:=0.5", "-p", "diagnostics_rate_hz:=5.0")
+    factor = 0.25
+    sim = node_process(SIM, PARAMS / "sim.yaml", "-p", f"real_time_factor:={factor}", "-p", "diagnostics_rate_hz:=5.0")
     node, probe = rclpy_node, Probe(rclpy_node)
     assert spin_until(node, lambda: len(probe.msgs["js"]) >= 50 and probe.msgs["diag"], 30.0)
     assert all(_stamp(js) == 0.0 for js in probe.msgs["js"]), "time ran before the first command"
@@ -287,11 +289,11 @@ def test_real_time_holds_time_until_the_first_command_then_runs_at_its_real_time
     assert spin_until(node, lambda: _stamp(probe.msgs["js"][-1]) > 0.0, 10.0), "time did not start"
     # the pacing measured from the stamps: 1 s of the robot's time against the wall clock it took
     t0_sim, t0_wall = _stamp(probe.msgs["js"][-1]), time.monotonic()
-    assert spin_until(node, lambda: _stamp(probe.msgs["js"][-1]) >= t0_sim + 1.0, 10.0)
+    assert spin_until(node, lambda: _stamp(probe.msgs["js"][-1]) >= t0_sim + 1.0, 20.0)
     measured = (_stamp(probe.msgs["js"][-1]) - t0_sim) / (time.monotonic() - t0_wall)
-    assert 0.45 <= measured <= 0.52, measured
+    assert 0.9 * factor <= measured <= 1.04 * factor, measured
     n = len(probe.msgs["diag"])  # a report of a whole diagnostics period after the start
     assert spin_until(node, lambda: len(probe.msgs["diag"]) >= n + 2, 10.0)
-    assert float(probe.diag()[0]["real_time_factor"]) == pytest.approx(measured, abs=0.03)
+    assert float(probe.diag()[0]["real_time_factor"]) == pytest.approx(measured, abs=0.06 * factor)
     code, out = sim.stop()
     assert code == 0, out
