@@ -23,6 +23,8 @@ from .bench_sim import percentiles
 REFERENCE_EVERY = 5  # ticks between two reference calls
 _PRODUCTS = 20  # 3x3 matrix-vector products and norms per call: p50 23 / p99 47-75 us here when the machine runs fast
 WARM_UP_CALLS = 200  # discarded: a process's first calls run slower (measured: p50 38 us, then 23)
+FAST_P50_US = 23.0  # the workload's p50 alone when the machine runs fast (the speed the real-time figures are for)
+ALONE_CALLS = 2000  # calls timed by alone() (about 50 ms when the machine runs fast)
 _A = np.array([[0.5, 0.1, 0.0], [0.0, 0.5, 0.1], [0.1, 0.0, 0.5]])
 
 
@@ -57,6 +59,21 @@ class Reference:
     def result(self) -> dict:
         """p50 / p99 / max / n of the reference calls [us]."""
         return percentiles(self._us if self._us else [math.nan])
+
+
+def alone(calls: int = ALONE_CALLS) -> dict:
+    """The reference workload timed alone, ``calls`` times: p50 / p99 / max / n [us], and ``slowdown``, the p50
+    against FAST_P50_US (1 when the machine runs fast)."""
+    for _ in range(WARM_UP_CALLS):
+        _workload()
+    us = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        _workload()
+        us.append((time.perf_counter() - t0) * 1e6)
+    out = percentiles(us)
+    out["slowdown"] = out["p50"] / FAST_P50_US
+    return out
 
 
 def summary(ref: dict) -> str:
